@@ -41,11 +41,11 @@ use num_complex::Complex;
 /// One tick's measurements, SI units.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Measurements<T> {
-    /// Converter (filter inductor) phase currents [A].
+    /// Converter (filter inductor) phase currents \[A\].
     pub i_abc_a: Abc<T>,
-    /// PCC phase voltages [V].
+    /// PCC phase voltages \[V\].
     pub v_abc_v: Abc<T>,
-    /// Dc-link voltage [V].
+    /// Dc-link voltage \[V\].
     pub v_dc_v: T,
 }
 
@@ -87,7 +87,7 @@ pub struct Output<T> {
     pub duty: Abc<T>,
     /// Whether the PWM should switch (false: gates blocked).
     pub gates_enabled: bool,
-    /// The dq converter-voltage reference `e_r` [V] (controller frame).
+    /// The dq converter-voltage reference `e_r` \[V\] (controller frame).
     pub e_ref_dq_v: Complex<T>,
     /// Status.
     pub status: Status,
@@ -96,24 +96,24 @@ pub struct Output<T> {
 /// Internal signals of the last tick, for logging and plots.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Telemetry<T> {
-    /// Angle used this tick [rad].
+    /// Angle used this tick \[rad\].
     pub theta_rad: T,
     /// Controller frequency [rad/s].
     pub omega_rad_s: T,
-    /// Back-EMF `E` [pu].
+    /// Back-EMF `E` \[pu\].
     pub e_pu: T,
-    /// Active power [pu].
+    /// Active power \[pu\].
     pub p_pu: T,
-    /// Reactive power [pu].
+    /// Reactive power \[pu\].
     pub q_pu: T,
-    /// Measured dq current [A].
+    /// Measured dq current \[A\].
     pub i_dq_a: Complex<T>,
-    /// Measured dq PCC voltage [V].
+    /// Measured dq PCC voltage \[V\].
     pub v_dq_v: Complex<T>,
     /// The current reference the current loop tracks after limiting,
-    /// `i_r + (v_ff - v)/k_p` [A]; `|.| <= i_ref_limit`.
+    /// `i_r + (v_ff - v)/k_p` \[A\]; `|.| <= i_ref_limit`.
     pub i_ref_dq_a: Complex<T>,
-    /// The virtual admittance's output `G_va (v_r - v)` after its limit [A].
+    /// The virtual admittance's output `G_va (v_r - v)` after its limit \[A\].
     pub i_va_dq_a: Complex<T>,
 }
 
@@ -239,7 +239,7 @@ impl<T: Real> Controller<T> {
         }
     }
 
-    /// Sets the power references `P_r`, `Q_r` [pu], each within `[-2, 2]`.
+    /// Sets the power references `P_r`, `Q_r` \[pu\], each within `[-2, 2]`.
     pub fn set_power_references(&mut self, p_r_pu: T, q_r_pu: T) -> Result<(), ParamError> {
         let check = |param, v: T| {
             if !v.is_finite() {
@@ -306,7 +306,7 @@ impl<T: Real> Controller<T> {
         &mut self.state
     }
 
-    /// The power references `(P_r, Q_r)` [pu].
+    /// The power references `(P_r, Q_r)` \[pu\].
     pub fn power_references(&self) -> (T, T) {
         (self.p_r_pu, self.q_r_pu)
     }

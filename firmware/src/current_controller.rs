@@ -29,20 +29,20 @@ use num_complex::Complex;
 /// PI current-controller coefficients (`Copy`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CurrentController<T> {
-    /// `k_p` [Ohm].
+    /// `k_p` \[Ohm\].
     pub k_p: T,
-    /// `k_i T_s / 2` [Ohm].
+    /// `k_i T_s / 2` \[Ohm\].
     pub k_i_half_ts: T,
-    /// `omega_g L_f` [Ohm].
+    /// `omega_g L_f` \[Ohm\].
     pub omega_l_f: T,
 }
 
 /// PI state: integrator and previous error (`Clone`, not `Copy`).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct CurrentControllerState<T> {
-    /// Integrator output `I` [V].
+    /// Integrator output `I` \[V\].
     pub integ: Complex<T>,
-    /// `err[n-1]` [A].
+    /// `err[n-1]` \[A\].
     pub err_prev: Complex<T>,
 }
 

@@ -33,7 +33,7 @@ use num_complex::Complex;
 pub struct Tustin<T> {
     /// `c` in `s <- c (z-1)/(z+1)` [1/s].
     pub c: T,
-    /// Sample period `T_s` [s].
+    /// Sample period `T_s` \[s\].
     pub ts_s: T,
 }
 

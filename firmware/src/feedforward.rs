@@ -21,7 +21,7 @@ pub enum Feedforward<T> {
     Off,
     /// First-order low-pass with cut-off `f_ff_hz` (`0 < f_ff_hz < f_s/2`).
     LowPass {
-        /// Cut-off frequency `f_ff` [Hz].
+        /// Cut-off frequency `f_ff` \[Hz\].
         f_ff_hz: T,
     },
     /// Unfiltered feedforward (`f_ff = inf`, `G_ff = 1`).

@@ -16,52 +16,55 @@ use crate::real::Real;
 use crate::virtual_admittance::VaDesign;
 use core::fmt;
 
+mod builder;
+pub use builder::ParamsBuilder;
+
 /// A converter-and-control parameter set.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params<T> {
-    /// Base power `S_base` [VA].
+    /// Base power `S_base` \[VA\].
     pub s_base_va: T,
-    /// Base voltage, line-line rms [V].
+    /// Base voltage, line-line rms \[V\].
     pub v_base_ll_rms_v: T,
-    /// Base (grid) frequency `f_base` [Hz]; also the `omega_g` of the VA and
+    /// Base (grid) frequency `f_base` \[Hz\]; also the `omega_g` of the VA and
     /// the decoupling.
     pub f_base_hz: T,
-    /// Filter inductance `L_f` [pu].
+    /// Filter inductance `L_f` \[pu\].
     pub l_f_pu: T,
-    /// Filter resistance `R_f` [pu] (positive: it sets `k_i = omega_ireg R_f`).
+    /// Filter resistance `R_f` \[pu\] (positive: it sets `k_i = omega_ireg R_f`).
     pub r_f_pu: T,
-    /// Sampling (control) frequency `f_s` [Hz].
+    /// Sampling (control) frequency `f_s` \[Hz\].
     pub f_s_hz: T,
-    /// Virtual inductance `L_v` [pu].
+    /// Virtual inductance `L_v` \[pu\].
     pub l_v_pu: T,
-    /// Virtual resistance `R_v` [pu].
+    /// Virtual resistance `R_v` \[pu\].
     pub r_v_pu: T,
-    /// Current-loop bandwidth `f_ireg` [Hz].
+    /// Current-loop bandwidth `f_ireg` \[Hz\].
     pub f_ireg_hz: T,
     /// Voltage feedforward `G_ff` (eq. Gff).
     pub feedforward: Feedforward<T>,
-    /// Outer (PQ) loop bandwidth `f_pqreg` [Hz].
+    /// Outer (PQ) loop bandwidth `f_pqreg` \[Hz\].
     pub f_pqreg_hz: T,
-    /// Cut-off of an optional low-pass on the measured P and Q [Hz]; `0` = none,
+    /// Cut-off of an optional low-pass on the measured P and Q \[Hz\]; `0` = none,
     /// otherwise at least `10 f_pqreg` and below Nyquist.
     pub f_pq_filter_hz: T,
     /// Virtual-admittance design.
     pub va: VaDesign,
-    /// Limit of the current reference magnitude `|i_r|` [pu].
+    /// Limit of the current reference magnitude `|i_r|` \[pu\].
     pub i_ref_limit_pu: T,
     /// Overcurrent trip on any measured phase current [pu peak].
     pub i_trip_pu: T,
-    /// Back-EMF set point `E_0` [pu].
+    /// Back-EMF set point `E_0` \[pu\].
     pub e0_pu: T,
-    /// Lower clamp of the back-EMF `E` [pu].
+    /// Lower clamp of the back-EMF `E` \[pu\].
     pub e_min_pu: T,
-    /// Upper clamp of the back-EMF `E` [pu].
+    /// Upper clamp of the back-EMF `E` \[pu\].
     pub e_max_pu: T,
-    /// Clamp of the frequency deviation `|omega - omega_0| / 2 pi` [Hz].
+    /// Clamp of the frequency deviation `|omega - omega_0| / 2 pi` \[Hz\].
     pub f_dev_max_hz: T,
     /// A measured phase voltage above this is absurd: fault [pu peak].
     pub v_meas_max_pu: T,
-    /// Lowest usable dc-link voltage, in units of `V_base` (peak phase) [pu].
+    /// Lowest usable dc-link voltage, in units of `V_base` (peak phase) \[pu\].
     pub v_dc_min_pu: T,
     /// Highest plausible dc-link voltage [pu of `V_base`].
     pub v_dc_max_pu: T,
@@ -72,7 +75,8 @@ pub struct Params<T> {
 
 const PI: f64 = core::f64::consts::PI;
 
-/// Limits and outer-loop settings shared by every built-in set.
+/// Limits and outer-loop settings shared by every built-in set; the
+/// defaults of [`ParamsBuilder`].
 const DEFAULTS: Params<f64> = Params {
     s_base_va: 1.0,
     v_base_ll_rms_v: 1.0,
@@ -203,14 +207,14 @@ pub enum Reason {
     NotPositive,
     /// A frequency at or above the Nyquist frequency `f_s/2`.
     AtOrAboveNyquist {
-        /// `f_s / 2` [Hz].
+        /// `f_s / 2` \[Hz\].
         nyquist_hz: f64,
     },
     /// A current-loop bandwidth the sampling rate cannot hold: with the
     /// 1.5 `T_s` control delay, `f_ireg > f_s/9` leaves less than 30 deg of
     /// phase margin.
     TooFastForSampling {
-        /// Highest accepted value [Hz].
+        /// Highest accepted value \[Hz\].
         max_hz: f64,
     },
     /// Outside `[min, max]`.
@@ -315,13 +319,13 @@ fn below_nyquist<T: Real>(param: Param, v: T, f_s_hz: T) -> Result<T, ParamError
 /// Per-unit bases, SI.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Bases<T> {
-    /// `S_base` [VA].
+    /// `S_base` \[VA\].
     pub s_va: T,
-    /// Peak phase voltage `sqrt(2/3) V_ll,rms` [V].
+    /// Peak phase voltage `sqrt(2/3) V_ll,rms` \[V\].
     pub v_peak_v: T,
-    /// Peak phase current `(2/3) S / V_peak` [A].
+    /// Peak phase current `(2/3) S / V_peak` \[A\].
     pub i_peak_a: T,
-    /// `Z_base = V_ll^2 / S` [Ohm].
+    /// `Z_base = V_ll^2 / S` \[Ohm\].
     pub z_ohm: T,
     /// `omega_base = 2 pi f_base` [rad/s].
     pub omega_rad_s: T,
@@ -330,15 +334,15 @@ pub struct Bases<T> {
 /// Limits in SI units.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Limits<T> {
-    /// `|i_r|` limit [A].
+    /// `|i_r|` limit \[A\].
     pub i_ref_a: T,
     /// Overcurrent trip, any phase [A peak].
     pub i_trip_a: T,
     /// Absurd phase voltage [V peak].
     pub v_meas_max_v: T,
-    /// Dc-link window [V].
+    /// Dc-link window \[V\].
     pub v_dc_min_v: T,
-    /// Dc-link window [V].
+    /// Dc-link window \[V\].
     pub v_dc_max_v: T,
 }
 
@@ -347,19 +351,19 @@ pub struct Limits<T> {
 pub struct Design<T> {
     /// Per-unit bases.
     pub bases: Bases<T>,
-    /// Sample period `T_s` [s].
+    /// Sample period `T_s` \[s\].
     pub ts_s: T,
     /// `omega_g` used by the VA and the decoupling (= `omega_base`) [rad/s].
     pub omega_g_rad_s: T,
-    /// `L_f` [H].
+    /// `L_f` \[H\].
     pub l_f_h: T,
-    /// `R_f` [Ohm].
+    /// `R_f` \[Ohm\].
     pub r_f_ohm: T,
-    /// `L_v` [H].
+    /// `L_v` \[H\].
     pub l_v_h: T,
-    /// `R_v` [Ohm].
+    /// `R_v` \[Ohm\].
     pub r_v_ohm: T,
-    /// Current controller `k_p = omega_ireg L_f` [Ohm].
+    /// Current controller `k_p = omega_ireg L_f` \[Ohm\].
     pub k_p: T,
     /// Current controller `k_i = omega_ireg R_f` [Ohm/s].
     pub k_i: T,

@@ -46,15 +46,15 @@ pub struct PowerLoopGains<T> {
     pub k_iq: T,
     /// Nominal frequency `omega_0` [rad/s].
     pub omega0_rad_s: T,
-    /// `E_0` [pu].
+    /// `E_0` \[pu\].
     pub e0_pu: T,
-    /// `E` clamp [pu].
+    /// `E` clamp \[pu\].
     pub e_min_pu: T,
-    /// `E` clamp [pu].
+    /// `E` clamp \[pu\].
     pub e_max_pu: T,
     /// Clamp of `|omega - omega_0|` [rad/s].
     pub d_omega_max_rad_s: T,
-    /// Sample period [s].
+    /// Sample period \[s\].
     pub ts_s: T,
     /// Optional low-pass on P and Q (`None`: unfiltered).
     pub filter: Option<Section<T>>,
@@ -99,11 +99,11 @@ impl<T: Real> PowerLoopGains<T> {
 /// Outer-loop state (`Clone`, not `Copy`).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct PowerLoopState<T> {
-    /// Synchronisation angle `theta` [rad], in `[-pi, pi)`.
+    /// Synchronisation angle `theta` \[rad\], in `[-pi, pi)`.
     pub theta_rad: T,
     /// `k_ip int (P_r - P) dt` [rad/s].
     pub omega_int_rad_s: T,
-    /// `k_iq int (Q_r - Q) dt` [pu].
+    /// `k_iq int (Q_r - Q) dt` \[pu\].
     pub e_int_pu: T,
     /// Power filter (`re` = P, `im` = Q).
     pub filter: SectionState<T>,
@@ -112,26 +112,26 @@ pub struct PowerLoopState<T> {
 /// What the outer loops decided this tick.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct PowerLoopOutput<T> {
-    /// Angle for this tick's transforms [rad].
+    /// Angle for this tick's transforms \[rad\].
     pub theta_rad: T,
     /// Controller frequency `omega` [rad/s].
     pub omega_rad_s: T,
-    /// Back-EMF magnitude `E` [pu].
+    /// Back-EMF magnitude `E` \[pu\].
     pub e_pu: T,
-    /// Measured (and filtered) active power [pu].
+    /// Measured (and filtered) active power \[pu\].
     pub p_pu: T,
-    /// Measured (and filtered) reactive power [pu].
+    /// Measured (and filtered) reactive power \[pu\].
     pub q_pu: T,
 }
 
 impl<T: Real> PowerLoopGains<T> {
-    /// Powers [pu] from dq voltage and current [pu].
+    /// Powers \[pu\] from dq voltage and current \[pu\].
     #[inline(always)]
     pub fn powers(v: Complex<T>, i: Complex<T>) -> (T, T) {
         (v.re * i.re + v.im * i.im, v.im * i.re - v.re * i.im)
     }
 
-    /// One step: uses `v`, `i` [pu] measured in the frame of the present
+    /// One step: uses `v`, `i` \[pu\] measured in the frame of the present
     /// angle, returns that angle with the new `omega` and `E`, and advances
     /// the angle to the next tick.
     ///

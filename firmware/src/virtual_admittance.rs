@@ -64,9 +64,9 @@ pub fn y_v<T: Real>(d: &Design<T>, s: Complex<T>) -> Complex<T> {
 pub struct VaContinuous<T> {
     /// The design.
     pub design: VaDesign,
-    /// Direct term `d` [S].
+    /// Direct term `d` \[S\].
     pub d: T,
-    /// `1/k_p` for the feedforward compensation (`0` for the conventional design) [S].
+    /// `1/k_p` for the feedforward compensation (`0` for the conventional design) \[S\].
     pub inv_k_p: T,
     /// Real pole magnitude `a = k_i/k_p` [rad/s].
     pub a: T,

@@ -100,9 +100,9 @@ pub enum Verdict {
     /// limit cycle held up by saturation, or a trip.
     Unstable,
     /// A growing oscillation (growth rate `> 0`) whose dominant frequency
-    /// in the dq frame lies in the band [Hz].
+    /// in the dq frame lies in the band \[Hz\].
     Grows {
-        /// `(lowest, highest)` dominant frequency [Hz].
+        /// `(lowest, highest)` dominant frequency \[Hz\].
         dominant_hz: (f64, f64),
     },
 }
@@ -127,9 +127,9 @@ pub struct TimeDomain {
 /// every control period, controller frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Bumpless {
-    /// Window after the step [s].
+    /// Window after the step \[s\].
     pub window_s: f64,
-    /// Largest deviation allowed [pu].
+    /// Largest deviation allowed \[pu\].
     pub max_deviation_pu: f64,
 }
 
@@ -143,7 +143,7 @@ pub struct Bumpless {
 pub struct NyquistClaim {
     /// Scenario under `params/scenarios/` (converter, grid, operating point).
     pub scenario: &'static str,
-    /// Feedforward cut-off analysed [Hz].
+    /// Feedforward cut-off analysed \[Hz\].
     pub f_ff_hz: f64,
     /// Whether `L_m` must encircle `-1` (at least once clockwise) or not at
     /// all.
@@ -156,11 +156,11 @@ pub struct NyquistClaim {
 pub struct ImcTarget {
     /// Scenario under `params/scenarios/` (an IMC converter).
     pub scenario: &'static str,
-    /// Feedforward cut-offs [Hz] (`0` off, `inf` unfiltered).
+    /// Feedforward cut-offs \[Hz\] (`0` off, `inf` unfiltered).
     pub f_ff_hz: &'static [f64],
     /// Frequencies checked: `n` log-spaced from `f_min_hz` to `f_max_hz`.
     pub f_min_hz: f64,
-    /// Highest frequency [Hz].
+    /// Highest frequency \[Hz\].
     pub f_max_hz: f64,
     /// Number of frequencies.
     pub n: usize,
@@ -171,14 +171,14 @@ pub struct ImcTarget {
 /// Feedforward cut-offs of a passivity row.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum FfSet {
-    /// These [Hz].
+    /// These \[Hz\].
     List(&'static [f64]),
     /// `n` log-spaced from `f_min_hz` to `f_max_hz` (the paper's 25 over
     /// 1-2000 Hz).
     LogSpaced {
-        /// Lowest [Hz].
+        /// Lowest \[Hz\].
         f_min_hz: f64,
-        /// Highest [Hz].
+        /// Highest \[Hz\].
         f_max_hz: f64,
         /// How many.
         n: usize,
@@ -191,14 +191,14 @@ pub enum At {
     /// `f_gres -+ offset_hz`, `f_gres = 1/(2 pi sqrt(L_g C_g))` of the
     /// scenario's grid (the dq images of its anti-resonance).
     GridResonanceSidebands {
-        /// Offset [Hz] (the grid frequency, 50 Hz).
+        /// Offset \[Hz\] (the grid frequency, 50 Hz).
         offset_hz: f64,
     },
-    /// `n` log-spaced frequencies in a band [Hz].
+    /// `n` log-spaced frequencies in a band \[Hz\].
     Band {
-        /// Lowest [Hz].
+        /// Lowest \[Hz\].
         f_min_hz: f64,
-        /// Highest [Hz].
+        /// Highest \[Hz\].
         f_max_hz: f64,
         /// How many.
         n: usize,
@@ -268,11 +268,11 @@ pub struct VerdictsAgree {
 pub struct Agreement {
     /// Scenario under `params/scenarios/`.
     pub scenario: &'static str,
-    /// Feedforward cut-off [Hz].
+    /// Feedforward cut-off \[Hz\].
     pub f_ff_hz: f64,
-    /// Lowest frequency [Hz] (dq).
+    /// Lowest frequency \[Hz\] (dq).
     pub f_min_hz: f64,
-    /// Highest frequency [Hz].
+    /// Highest frequency \[Hz\].
     pub f_max_hz: f64,
     /// How many, log-spaced.
     pub n: usize,
@@ -586,7 +586,7 @@ fn bumpless(run: &Run, b: Bumpless, r: &mut RowResult) -> Result<(), String> {
     Ok(())
 }
 
-/// The scenario's loop delay `tau_d` [s].
+/// The scenario's loop delay `tau_d` \[s\].
 pub fn tau_d_s(sc: &Scenario) -> f64 {
     (f64::from(sc.computation_delay_periods) + 0.5) * sc.ts_s()
 }

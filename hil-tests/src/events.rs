@@ -75,7 +75,7 @@ pub enum Expect {
     /// A clean trip for the physical reason the module docs name, then a
     /// restart `restart_after_s` after the trip.
     TripAndRestart {
-        /// Delay from the trip to reset + enable [s].
+        /// Delay from the trip to reset + enable \[s\].
         restart_after_s: f64,
     },
 }
@@ -85,10 +85,10 @@ pub enum Expect {
 pub struct Criteria {
     /// `|P - P_r| <= pq_band |P_r|` and `|Q - Q_r| <= pq_band |Q_r|`.
     pub pq_band: f64,
-    /// Largest recovery time after the event ends [s].
+    /// Largest recovery time after the event ends \[s\].
     pub recovery_s: f64,
     /// After a trip, from the second period on, the sampled phase currents
-    /// stay below this [pu].
+    /// stay below this \[pu\].
     pub blocked_current_pu: f64,
 }
 

@@ -53,7 +53,7 @@ pub fn run(scenario: Scenario, decimate: u64) -> Result<Run, String> {
 }
 
 /// The time the scenario's events are over: the latest event time, plus
-/// the duration of a frequency ramp it starts [s]. `None` without events.
+/// the duration of a frequency ramp it starts \[s\]. `None` without events.
 pub fn events_end_s(scenario: &Scenario) -> Option<f64> {
     scenario
         .events
