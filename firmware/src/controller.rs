@@ -11,10 +11,12 @@
 //!    angle advances for the next tick.
 //! 4. **Virtual admittance** ([`crate::virtual_admittance`]):
 //!    `i_r = G_va (v_r - v)`, `v_r = E + j0`, limited to `|i_r| <= i_ref_limit`;
-//!    then the reference the current loop actually tracks,
-//!    `i_r + (G_ff v - v)/k_p`, is limited too, so that the limit holds the
-//!    current also while the filtered feedforward lags a sag. While limited,
-//!    the outer loops hold their frequency and back-EMF.
+//!    then the current the loop actually drives the filter to,
+//!    `i_t = (k_pe i_r + X - v)/(k_pe + R_f)` (`X`: the PI integrator plus the
+//!    feedforward, see [`crate::current_controller`]), is limited too, so
+//!    that the limit bounds the current for every `f_ff` (off, filtered,
+//!    unfiltered) and while the feedforward lags a sag. While limited, the
+//!    outer loops hold their frequency and back-EMF.
 //! 5. **Current loop** ([`crate::current_controller`]) with decoupling and
 //!    the feedforward `G_ff v` ([`crate::feedforward`]), limited to the
 //!    modulator's linear range `|e_r| <= V_dc / sqrt 3`.
@@ -98,7 +100,7 @@ pub struct Output<T> {
 pub struct Telemetry<T> {
     /// Angle used this tick \[rad\].
     pub theta_rad: T,
-    /// Controller frequency [rad/s].
+    /// Controller frequency \[rad/s\].
     pub omega_rad_s: T,
     /// Back-EMF `E` \[pu\].
     pub e_pu: T,
@@ -110,8 +112,8 @@ pub struct Telemetry<T> {
     pub i_dq_a: Complex<T>,
     /// Measured dq PCC voltage \[V\].
     pub v_dq_v: Complex<T>,
-    /// The current reference the current loop tracks after limiting,
-    /// `i_r + (v_ff - v)/k_p` \[A\]; `|.| <= i_ref_limit`.
+    /// The current the current loop drives the filter to, after limiting,
+    /// `i_t = (k_pe i_r + X - v)/(k_pe + R_f)` \[A\]; `|.| <= i_ref_limit`.
     pub i_ref_dq_a: Complex<T>,
     /// The virtual admittance's output `G_va (v_r - v)` after its limit \[A\].
     pub i_va_dq_a: Complex<T>,
@@ -152,7 +154,6 @@ pub struct Controller<T> {
     ff: FeedforwardFilter<T>,
     pi: CurrentController<T>,
     power: PowerLoopGains<T>,
-    inv_k_p: T,
     state: ControllerState<T>,
     p_r_pu: T,
     q_r_pu: T,
@@ -188,8 +189,6 @@ impl<T: Real> Controller<T> {
                 design.ts_s,
             ),
             power: design.power,
-            // k_p = omega_ireg L_f > 0 after validation.
-            inv_k_p: T::one() / design.k_p,
             tustin,
             design,
             state: ControllerState::default(),
@@ -382,6 +381,11 @@ impl<T: Real> Controller<T> {
         if !self.primed {
             self.state.va = self.va.steady_state(v_r - v);
             self.state.ff = self.ff.steady_state(v);
+            // Without feedforward the integrator carries the PCC voltage at
+            // steady state; start it there.
+            if self.design.feedforward == Feedforward::Off {
+                self.state.pi.integ = v;
+            }
             self.primed = true;
         }
 
@@ -391,19 +395,25 @@ impl<T: Real> Controller<T> {
             .va
             .limit(&mut self.state.va, i_va_raw, d.limits.i_ref_a);
 
-        // The reference the current loop really tracks. With
-        // `e_r = k_p (i_r - i) + I + j omega L_f i + v_ff` the filter sees
-        // `e_r - v = k_p (i_r + (v_ff - v)/k_p - i) + ...`: the current follows
-        // `i_r + (v_ff - v)/k_p`, which differs from `i_r` while the filtered
-        // feedforward lags a fast voltage change (a sag). Limit that sum, so
-        // the limit bounds the current; at steady state `v_ff = v` and the two
-        // limits coincide, and unlimited the control law is unchanged.
+        // The current the loop really drives the filter to,
+        // `i_t = (k_pe i_r + X - v) / (k_pe + R_f)` with `X` the integrator
+        // and the feedforward (`current_controller` module docs): it differs
+        // from `i_r` while the feedforward lags a fast voltage change or is
+        // off, and the integrator has not yet taken its place. Limit that, so
+        // the limit bounds the current for every `f_ff`; while limited the
+        // reference given to the loop is the one whose tracked current is on
+        // the limit, and the integrator, advancing with it, settles at
+        // `v + R_f i - v_ff`: limiting ends when its cause does. Unlimited,
+        // `i_r` is the VA's output unchanged.
         let v_ff = self.ff.tick(&mut self.state.ff, v);
-        let ff_lag = (v_ff - v) * self.inv_k_p;
-        let i_track_raw = i_va + ff_lag;
+        let i_track_raw = self.pi.tracked(&self.state.pi, i_va, v_ff, v);
         let i_track = clamp_norm(i_track_raw, d.limits.i_ref_a);
         let track_limited = i_track != i_track_raw;
-        let i_r = i_track - ff_lag;
+        let i_r = if track_limited {
+            self.pi.reference_for(&self.state.pi, i_track, v_ff, v)
+        } else {
+            i_va
+        };
         let i_limited = va_limited || track_limited;
         self.state.current_limited = i_limited;
 
@@ -459,6 +469,80 @@ impl<T: Real> Controller<T> {
 mod tests {
     use super::*;
     use crate::params::{TABLE_I, TABLE_II_5KW};
+    use crate::testbench::Bench;
+    use crate::virtual_admittance::VaDesign;
+
+    /// Table I with `feedforward` and `va`, on the stiff grid of the test
+    /// bench, ramped to `(P_r, Q_r)` over 0.5 s and run for `t_s`.
+    fn running_bench(ff: Feedforward<f64>, va: VaDesign, pq: (f64, f64), t_s: f64) -> Bench {
+        let mut p = TABLE_I;
+        p.feedforward = ff;
+        p.va = va;
+        let mut b = Bench::new(Controller::new(&p).unwrap());
+        b.ctrl.enable();
+        let ramp = b.ticks(0.5);
+        for k in 0..b.ticks(t_s) {
+            let x = (k as f64 / ramp as f64).min(1.0);
+            b.ctrl.set_power_references(pq.0 * x, pq.1 * x).unwrap();
+            b.step();
+        }
+        b
+    }
+
+    const FEEDFORWARDS: [Feedforward<f64>; 3] = [
+        Feedforward::Off,
+        Feedforward::LowPass { f_ff_hz: 50.0 },
+        Feedforward::Unfiltered,
+    ];
+
+    #[test]
+    fn without_feedforward_the_limit_does_not_latch_and_the_references_are_met() {
+        for va in [VaDesign::Imc, VaDesign::Conventional] {
+            let mut b = running_bench(Feedforward::Off, va, (0.5, 0.3), 2.0);
+            for _ in 0..b.ticks(1.0) {
+                let out = b.step();
+                assert_eq!(out.status, Status::Running, "{va:?}");
+            }
+            let t = *b.ctrl.telemetry();
+            assert!((t.p_pu - 0.5).abs() < 0.01, "{va:?}: P = {}", t.p_pu);
+            assert!((t.q_pu - 0.3).abs() < 0.01, "{va:?}: Q = {}", t.q_pu);
+        }
+    }
+
+    /// `|i|` \[pu\] after a sag of the stiff bench grid to `depth` pu, over
+    /// the sag from `t_from_s` on; the sag must limit the current.
+    fn peak_current_in_a_sag(b: &mut Bench, depth: f64, t_sag_s: f64, t_from_s: f64) -> f64 {
+        let v_nominal = b.v_g_v;
+        b.v_g_v = depth * v_nominal;
+        let (mut limited, mut peak) = (0, 0.0f64);
+        for k in 0..b.ticks(t_sag_s) {
+            let out = b.step();
+            assert!(
+                !matches!(out.status, Status::Fault(_)),
+                "tripped in the sag"
+            );
+            limited += usize::from(matches!(out.status, Status::Limiting { current: true, .. }));
+            if k >= b.ticks(t_from_s) {
+                peak = peak.max(b.i_ab.norm() / b.ctrl.design().bases.i_peak_a);
+            }
+        }
+        assert!(limited > b.ticks(t_sag_s) / 2, "the sag did not limit");
+        b.v_g_v = v_nominal;
+        peak
+    }
+
+    #[test]
+    fn the_limit_bounds_the_measured_current_for_every_feedforward() {
+        for ff in FEEDFORWARDS {
+            let mut b = running_bench(ff, VaDesign::Imc, (0.5, 0.3), 2.0);
+            let peak = peak_current_in_a_sag(&mut b, 0.2, 0.15, 0.02);
+            // The ride-through bound: 1.1 i_ref_limit from 20 ms on.
+            assert!(
+                peak <= 1.1 * TABLE_I.i_ref_limit_pu,
+                "{ff:?}: |i| = {peak} pu in the sag"
+            );
+        }
+    }
 
     fn balanced(amp: f64, th: f64) -> [f64; 3] {
         let t = 2.0 * core::f64::consts::FRAC_PI_3;

@@ -22,6 +22,26 @@
 //! disc `|.| <= e_max` and written back. The integrator therefore never winds
 //! up, also when the limit itself shrinks (a sagging dc link), and the
 //! output leaves the limit the tick the error reverses.
+//!
+//! ## The current the loop drives the filter to
+//!
+//! Writing the Tustin integrator out, `e_r = k_pe (i_r - i) + X + j omega_g L_f i`
+//! with `k_pe = k_p + k_i T_s / 2` and `X = I[n-1] + (k_i T_s / 2) err[n-1] + v_ff`
+//! (everything the loop adds that does not depend on this tick's `i_r`).
+//! With the decoupling cancelling the cross-coupling, the filter obeys
+//!
+//! ```text
+//! L_f di/dt = e_r - v - R_f i = (k_pe + R_f) (i_t - i)
+//! i_t = (k_pe i_r + X - v) / (k_pe + R_f)                 (tracked current)
+//! ```
+//!
+//! so the measured current converges to `i_t` at the loop's bandwidth,
+//! whatever `v_ff` is (off, filtered or unfiltered): the integrator takes
+//! the part of `v` the feedforward does not carry. At steady state
+//! (`err = 0`) `i_t = i_r` exactly. [`CurrentController::tracked`] gives
+//! `i_t` for an `i_r`, [`CurrentController::reference_for`] the `i_r` that
+//! gives a chosen `i_t`; the controller limits `|i_t|`, which bounds what
+//! the current really does.
 
 use crate::real::Real;
 use num_complex::Complex;
@@ -35,6 +55,14 @@ pub struct CurrentController<T> {
     pub k_i_half_ts: T,
     /// `omega_g L_f` \[Ohm\].
     pub omega_l_f: T,
+    /// `k_pe = k_p + k_i T_s / 2` \[Ohm\].
+    pub k_pe: T,
+    /// `1 / (k_pe + R_f)` \[1/Ohm\].
+    pub inv_k_pe_r: T,
+    /// `(k_pe + R_f) / k_pe`.
+    pub k_pe_r_over_k_pe: T,
+    /// `1 / k_pe` \[1/Ohm\].
+    pub inv_k_pe: T,
 }
 
 /// PI state: integrator and previous error (`Clone`, not `Copy`).
@@ -47,13 +75,60 @@ pub struct CurrentControllerState<T> {
 }
 
 impl<T: Real> CurrentController<T> {
-    /// From the gains and the sample period.
+    /// From the gains and the sample period (`k_p > 0`, `k_i >= 0`,
+    /// `R_f = k_i L_f / k_p`, as `k_p = omega_ireg L_f`, `k_i = omega_ireg R_f`).
     pub fn new(k_p: T, k_i: T, omega_g_rad_s: T, l_f_h: T, ts_s: T) -> Self {
+        let k_i_half_ts = k_i * ts_s / T::lit(2.0);
+        let k_pe = k_p + k_i_half_ts;
+        let r_f = k_i * l_f_h / k_p;
         Self {
             k_p,
-            k_i_half_ts: k_i * ts_s / T::lit(2.0),
+            k_i_half_ts,
             omega_l_f: omega_g_rad_s * l_f_h,
+            k_pe,
+            inv_k_pe_r: T::one() / (k_pe + r_f),
+            k_pe_r_over_k_pe: (k_pe + r_f) / k_pe,
+            inv_k_pe: T::one() / k_pe,
         }
+    }
+
+    /// `X - v`: what the loop adds to `k_pe i_r` apart from the decoupling,
+    /// less the PCC voltage (see the module docs).
+    #[inline(always)]
+    fn offset(
+        &self,
+        state: &CurrentControllerState<T>,
+        v_ff: Complex<T>,
+        v: Complex<T>,
+    ) -> Complex<T> {
+        state.integ + state.err_prev * self.k_i_half_ts + v_ff - v
+    }
+
+    /// The current the loop will drive the filter to for the reference
+    /// `i_r`: `i_t = (k_pe i_r + X - v) / (k_pe + R_f)` \[A\] (module docs).
+    #[inline(always)]
+    pub fn tracked(
+        &self,
+        state: &CurrentControllerState<T>,
+        i_r: Complex<T>,
+        v_ff: Complex<T>,
+        v: Complex<T>,
+    ) -> Complex<T> {
+        (i_r * self.k_pe + self.offset(state, v_ff, v)) * self.inv_k_pe_r
+    }
+
+    /// The reference `i_r` whose tracked current is `i_t`:
+    /// `i_r = ((k_pe + R_f) i_t - X + v) / k_pe` \[A\], the inverse of
+    /// [`Self::tracked`].
+    #[inline(always)]
+    pub fn reference_for(
+        &self,
+        state: &CurrentControllerState<T>,
+        i_t: Complex<T>,
+        v_ff: Complex<T>,
+        v: Complex<T>,
+    ) -> Complex<T> {
+        i_t * self.k_pe_r_over_k_pe - self.offset(state, v_ff, v) * self.inv_k_pe
     }
 
     /// One step. `e_max` is the largest `|e_r|` the modulator can make

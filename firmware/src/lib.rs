@@ -34,6 +34,9 @@ pub mod real;
 pub mod transforms;
 pub mod virtual_admittance;
 
+#[cfg(test)]
+mod testbench;
+
 pub use controller::{Controller, ControllerState, Fault, Measurements, Output, Status, Telemetry};
 pub use current_controller::{CurrentController, CurrentControllerState};
 pub use discretise::{complex_vector_to_dq, FirstOrder, Mat2, Section, SectionState, Tustin};
