@@ -543,6 +543,9 @@ fn restart_scenario(sc: &Scenario, t_restart_s: f64, recovery_s: f64) -> Result<
                 Action::PhaseJump { delta_rad } => s.grid.phase_rad += delta_rad,
                 Action::GridVoltage { v_ll_rms_v } => s.grid.v_ll_rms_v = v_ll_rms_v,
                 Action::GridFrequency { f_hz } => s.grid.f_hz = f_hz,
+                Action::GridPhases { .. } => {
+                    return Err("a restart during an unbalanced source is not supported".into());
+                }
                 Action::FrequencyRamp {
                     rocof_hz_s,
                     duration_s,

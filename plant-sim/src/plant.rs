@@ -100,6 +100,7 @@
 //! |--------------------------------|-------------------------------------|----------------------------------|
 //! | [`Plant::set_source_amplitude`] | the `V_hat Psi` block (a scale)    | source angle                      |
 //! | [`Plant::jump_source_phase`]   | nothing (rotates `u`)               | source amplitude                  |
+//! | [`Plant::set_source_phases`]   | source columns (one 8x8 `expm`, for `-omega`) | source angle          |
 //! | [`Plant::set_source_frequency`] | source columns (one 8x8 `expm`)    | source angle and amplitude        |
 //! | [`Plant::start_frequency_ramp`] | source columns, every ramp step    | source angle and amplitude        |
 //! | [`Plant::set_grid_impedance`]  | everything (two 8x8 `expm`)         | inductor currents, `v` (see there) |
@@ -182,7 +183,7 @@ type WVector = SVector<f64, N_W>;
 
 const SQRT_3: f64 = 1.732_050_807_568_877_2;
 /// Phase peak voltage per line-line rms voltage, `sqrt(2/3)`.
-const PEAK_PER_LL_RMS: f64 = 0.816_496_580_927_726;
+pub const PEAK_PER_LL_RMS: f64 = 0.816_496_580_927_726;
 
 // ---------------------------------------------------------------------------
 // Parameters
@@ -721,52 +722,136 @@ fn phasor_gains(
 // Discretisation (coefficients)
 // ---------------------------------------------------------------------------
 
+/// The source as a linear map of the unit oscillator `u` of (P6),
+/// `v_s = S u` (V, alpha-beta).
+///
+/// A balanced source is `S = V_hat I`. Any other three-wire source (per-phase
+/// amplitudes and angles, zero sequence dropped) is a general real 2x2 `S`,
+/// split into the part that commutes with `J` (`pos = a I + b J`: the
+/// positive sequence, rotating with `u`) and the part that anticommutes
+/// with it (`neg`: the negative sequence, `neg R(omega t) = R(-omega t) neg`,
+/// rotating against `u`). Each part has its own exact response over a
+/// period, `Psi(omega)` and `Psi(-omega)` of (P7), so the step stays one
+/// matrix-vector product.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum SourceMap {
+    /// `S = V_hat I`, V peak.
+    Balanced { v_peak_v: f64 },
+    /// `S = pos + neg`, V.
+    Unbalanced {
+        pos: SMatrix<f64, 2, 2>,
+        neg: SMatrix<f64, 2, 2>,
+    },
+}
+
+impl SourceMap {
+    /// From per-phase peak voltages (V) and angles (rad):
+    /// `v_x(t) = amplitude_x cos(theta(t) + angle_x)`, with the zero
+    /// sequence dropped.
+    fn from_phases(v_peak_abc_v: [f64; 3], angle_abc_rad: [f64; 3]) -> Self {
+        // v_x = amplitude_x (cos angle_x cos theta - sin angle_x sin theta):
+        // the columns of the 3x2 map from u, each taken to alpha-beta.
+        let col = |f: fn(f64) -> f64, sign: f64| {
+            clarke(core::array::from_fn(|x| {
+                sign * v_peak_abc_v[x] * f(angle_abc_rad[x])
+            }))
+        };
+        let s = SMatrix::<f64, 2, 2>::from_columns(&[col(f64::cos, 1.0), col(f64::sin, -1.0)]);
+        let (a, b) = (0.5 * (s[(0, 0)] + s[(1, 1)]), 0.5 * (s[(1, 0)] - s[(0, 1)]));
+        let pos = SMatrix::<f64, 2, 2>::new(a, -b, b, a);
+        SourceMap::Unbalanced { pos, neg: s - pos }
+    }
+
+    /// `S` itself.
+    fn matrix(&self) -> SMatrix<f64, 2, 2> {
+        match *self {
+            SourceMap::Balanced { v_peak_v } => SMatrix::<f64, 2, 2>::identity() * v_peak_v,
+            SourceMap::Unbalanced { pos, neg } => pos + neg,
+        }
+    }
+
+    /// The positive-sequence gain `a + j b` (`pos = a I + b J`), V.
+    fn positive_sequence(&self) -> Complex64 {
+        match *self {
+            SourceMap::Balanced { v_peak_v } => Complex64::new(v_peak_v, 0.0),
+            SourceMap::Unbalanced { pos, .. } => Complex64::new(pos[(0, 0)], pos[(1, 0)]),
+        }
+    }
+
+    fn is_balanced(&self) -> bool {
+        matches!(self, SourceMap::Balanced { .. })
+    }
+}
+
 /// Coefficients of (P7): what the discrete plant *is*, apart from its state.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Discretisation {
-    /// `[Phi V_hat*Psi Gamma; 0 R 0]`: `[x; u]_{k+1} = m [x; u; e]_k`.
+    /// `[Phi S_Psi Gamma; 0 R 0]`: `[x; u]_{k+1} = m [x; u; e]_k`, with
+    /// `S_Psi = V_hat Psi(omega)` (balanced) or `Psi(omega) pos + Psi(-omega) neg`.
     m: SMatrix<f64, N_Z, N_W>,
-    /// `Psi` per volt of source amplitude, kept for amplitude changes.
+    /// `Psi(omega)` per volt of source amplitude, kept for amplitude changes.
     psi_s: InputMatrix,
+    /// `Psi(-omega)` per volt (only kept up to date while unbalanced).
+    psi_neg: InputMatrix,
+    source: SourceMap,
     has_capacitor: bool,
 }
 
 impl Discretisation {
-    /// Full discretisation: both matrix exponentials of (P7).
+    /// Full discretisation: the matrix exponentials of (P7) (one more for
+    /// an unbalanced source).
     fn new(
         model: &ContinuousModel,
         omega_rad_s: f64,
         ts_s: f64,
-        v_peak_v: f64,
+        source: SourceMap,
     ) -> Result<Self, PlantError> {
         let (phi, gamma) = discretise_converter_input(model, ts_s)?;
         let psi_s = discretise_source(model, omega_rad_s, ts_s)?;
+        let psi_neg = if source.is_balanced() {
+            InputMatrix::zeros()
+        } else {
+            discretise_source(model, -omega_rad_s, ts_s)?
+        };
         let mut m = SMatrix::<f64, N_Z, N_W>::zeros();
         m.fixed_view_mut::<N_STATES, N_STATES>(0, 0).copy_from(&phi);
         m.fixed_view_mut::<N_STATES, 2>(0, IDX_E).copy_from(&gamma);
         let mut d = Self {
             m,
             psi_s,
+            psi_neg,
+            source,
             has_capacitor: model.has_capacitor,
         };
-        d.set_source(psi_s, omega_rad_s * ts_s, v_peak_v);
+        d.set_source(psi_s, psi_neg, omega_rad_s * ts_s);
         Ok(d)
     }
 
-    /// Installs the source columns for a new frequency (`Psi`, `R`).
-    fn set_source(&mut self, psi_s: InputMatrix, angle_per_step_rad: f64, v_peak_v: f64) {
+    /// Installs the source columns for a new frequency (`Psi(+-omega)`, `R`).
+    fn set_source(&mut self, psi_s: InputMatrix, psi_neg: InputMatrix, angle_per_step_rad: f64) {
         self.psi_s = psi_s;
+        self.psi_neg = psi_neg;
         self.m
             .fixed_view_mut::<2, 2>(IDX_U, IDX_U)
             .copy_from(&rotation(angle_per_step_rad));
-        self.set_amplitude(v_peak_v);
+        self.install_source();
     }
 
-    /// Rescales the source columns to a new peak amplitude, V.
+    /// A balanced source of a new peak amplitude, V.
     fn set_amplitude(&mut self, v_peak_v: f64) {
+        self.source = SourceMap::Balanced { v_peak_v };
+        self.install_source();
+    }
+
+    /// Writes the source columns of `m` from `source` and `Psi(+-omega)`.
+    fn install_source(&mut self) {
+        let block = match self.source {
+            SourceMap::Balanced { v_peak_v } => self.psi_s * v_peak_v,
+            SourceMap::Unbalanced { pos, neg } => self.psi_s * pos + self.psi_neg * neg,
+        };
         self.m
             .fixed_view_mut::<N_STATES, 2>(0, IDX_U)
-            .copy_from(&(self.psi_s * v_peak_v));
+            .copy_from(&block);
         if !self.has_capacitor {
             // Bit-exact embedding: the i_g slot is computed by the same row as
             // i_f, the v slot stays zero.
@@ -937,7 +1022,9 @@ impl Plant {
             &model,
             TAU * grid.f_hz,
             ts_s,
-            PEAK_PER_LL_RMS * grid.v_ll_rms_v,
+            SourceMap::Balanced {
+                v_peak_v: PEAK_PER_LL_RMS * grid.v_ll_rms_v,
+            },
         )?;
         let mut w = WVector::zeros();
         let (s, c) = grid.phase_rad.sin_cos();
@@ -994,6 +1081,23 @@ impl Plant {
         for r in 0..N_STATES {
             let (ge, gs) = (gains[(r, 0)], gains[(r, 1)]);
             self.w[r] = ge.re * e_ab[0] + ge.im * e_ab[1] + gs.re * v_s[0] + gs.im * v_s[1];
+        }
+        if let SourceMap::Unbalanced { pos, neg } = self.coeffs.source {
+            // Each sequence through the gains at its own frequency, +-omega.
+            let gains_neg = phasor_gains(&self.model, -omega).ok_or(PlantError::NoSteadyState {
+                f_hz: self.grid.f_hz,
+            })?;
+            let u = self.w.fixed_rows::<2>(IDX_U).into_owned();
+            let (v_pos, v_neg) = (pos * u, neg * u);
+            for r in 0..N_STATES {
+                let (ge, gp, gn) = (gains[(r, 0)], gains[(r, 1)], gains_neg[(r, 1)]);
+                self.w[r] = ge.re * e_ab[0]
+                    + ge.im * e_ab[1]
+                    + gp.re * v_pos[0]
+                    + gp.im * v_pos[1]
+                    + gn.re * v_neg[0]
+                    + gn.im * v_neg[1];
+            }
         }
         self.w.fixed_rows_mut::<2>(IDX_E).copy_from(&e_ab);
         Ok(())
@@ -1091,22 +1195,71 @@ impl Plant {
 
     /// The source as a phasor in the convention of [`Plant::set_steady_state`]:
     /// `v_s,alpha + j v_s,beta = source_phasor_ab() * exp(j omega t)`, V peak.
+    ///
+    /// With an unbalanced source ([`Plant::set_source_phases`]) this is its
+    /// positive sequence.
     pub fn source_phasor_ab(&self) -> Complex64 {
-        let v_peak = PEAK_PER_LL_RMS * self.grid.v_ll_rms_v;
-        Complex64::from_polar(
-            v_peak,
-            self.source_angle_rad() - TAU * self.grid.f_hz * self.time_s(),
-        )
+        let angle = self.source_angle_rad() - TAU * self.grid.f_hz * self.time_s();
+        match self.coeffs.source {
+            SourceMap::Balanced { .. } => {
+                Complex64::from_polar(PEAK_PER_LL_RMS * self.grid.v_ll_rms_v, angle)
+            }
+            unbalanced => unbalanced.positive_sequence() * Complex64::from_polar(1.0, angle),
+        }
     }
 
     /// Sets the source amplitude, line-line rms, V (>= 0), keeping its angle.
-    /// Rescales the source columns only.
+    /// Rescales the source columns only. The source is balanced afterwards
+    /// (this ends an unbalance set by [`Plant::set_source_phases`]).
     pub fn set_source_amplitude(&mut self, v_ll_rms_v: f64) -> Result<(), PlantError> {
         check_amplitude(v_ll_rms_v)?;
         self.grid.v_ll_rms_v = v_ll_rms_v;
         self.coeffs.set_amplitude(PEAK_PER_LL_RMS * v_ll_rms_v);
         self.renormalise_oscillator();
         Ok(())
+    }
+
+    /// Sets the source phase voltages one by one (an asymmetrical fault):
+    /// `v_x(t) = v_peak_abc_v[x] cos(theta(t) + angle_abc_rad[x])` for
+    /// `x = a, b, c`, peak V (>= 0) and rad, `theta` the source angle
+    /// ([`Plant::source_angle_rad`], which runs on unchanged). Balanced is
+    /// `[V, V, V]` at `[0, -2 pi/3, 2 pi/3]`; a bolted phase-a-to-ground
+    /// fault `[0, V, V]`; a bolted b-c fault `[V, V/2, V/2]` at `[0, pi, pi]`.
+    /// The network is three-wire, so the zero sequence of these voltages
+    /// does not act (the measured source voltages are without it).
+    ///
+    /// Phase jumps, frequency steps and ramps act on all three phases
+    /// alike; [`Plant::set_source_amplitude`] makes the source balanced
+    /// again. While unbalanced, `grid().v_ll_rms_v` is the amplitude of the
+    /// positive sequence (line-line rms) and the step needs the source's
+    /// response at `-omega` too (one more 8x8 matrix exponential here, and
+    /// per ramp step).
+    pub fn set_source_phases(
+        &mut self,
+        v_peak_abc_v: [f64; 3],
+        angle_abc_rad: [f64; 3],
+    ) -> Result<(), PlantError> {
+        for v in v_peak_abc_v {
+            check_amplitude(v)?;
+        }
+        for a in angle_abc_rad {
+            check_finite("angle_abc_rad", a)?;
+        }
+        let source = SourceMap::from_phases(v_peak_abc_v, angle_abc_rad);
+        let omega = TAU * self.grid.f_hz;
+        let psi_neg = discretise_source(&self.model, -omega, self.ts_s)?;
+        self.coeffs.source = source;
+        self.coeffs
+            .set_source(self.coeffs.psi_s, psi_neg, omega * self.ts_s);
+        self.grid.v_ll_rms_v = source.positive_sequence().norm() / PEAK_PER_LL_RMS;
+        self.renormalise_oscillator();
+        Ok(())
+    }
+
+    /// Whether the source is balanced (no [`Plant::set_source_phases`] in
+    /// force).
+    pub fn source_is_balanced(&self) -> bool {
+        self.coeffs.source.is_balanced()
     }
 
     /// Advances the source angle by `delta_rad` (a phase jump), keeping its
@@ -1182,12 +1335,8 @@ impl Plant {
     ) -> Result<(), PlantError> {
         check_impedance(l_g_h, r_g_ohm, c_g_f)?;
         let model = build_model(&self.filter, l_g_h, r_g_ohm, c_g_f);
-        let coeffs = Discretisation::new(
-            &model,
-            TAU * self.grid.f_hz,
-            self.ts_s,
-            PEAK_PER_LL_RMS * self.grid.v_ll_rms_v,
-        )?;
+        let coeffs =
+            Discretisation::new(&model, TAU * self.grid.f_hz, self.ts_s, self.coeffs.source)?;
         let before = self.true_state();
         let l_f = self.filter.l_f_h;
         for ax in 0..2 {
@@ -1317,18 +1466,24 @@ impl Plant {
 
     /// Source voltage now, V, alpha-beta.
     fn source_ab_v(&self) -> Vector2<f64> {
-        self.w.fixed_rows::<2>(IDX_U) * (PEAK_PER_LL_RMS * self.grid.v_ll_rms_v)
+        match self.coeffs.source {
+            SourceMap::Balanced { .. } => {
+                self.w.fixed_rows::<2>(IDX_U) * (PEAK_PER_LL_RMS * self.grid.v_ll_rms_v)
+            }
+            unbalanced => unbalanced.matrix() * self.w.fixed_rows::<2>(IDX_U),
+        }
     }
 
     /// Recomputes the source columns for `f_hz` (one matrix exponential).
     fn retune_source(&mut self, f_hz: f64) -> Result<(), PlantError> {
         let omega = TAU * f_hz;
         let psi_s = discretise_source(&self.model, omega, self.ts_s)?;
-        self.coeffs.set_source(
-            psi_s,
-            omega * self.ts_s,
-            PEAK_PER_LL_RMS * self.grid.v_ll_rms_v,
-        );
+        let psi_neg = if self.coeffs.source.is_balanced() {
+            self.coeffs.psi_neg
+        } else {
+            discretise_source(&self.model, -omega, self.ts_s)?
+        };
+        self.coeffs.set_source(psi_s, psi_neg, omega * self.ts_s);
         Ok(())
     }
 
@@ -2316,5 +2471,174 @@ mod tests {
         let err = (mine - theirs).abs().max();
         assert!(err <= 1e-14 * theirs.abs().max(), "{err}");
         assert!(expm(&SMatrix::<f64, 2, 2>::new(f64::NAN, 0.0, 0.0, 0.0)).is_none());
+    }
+    // ---- Unbalanced source ------------------------------------------------
+
+    /// The three source phase voltages written out per phase,
+    /// `v_x = a_x cos(omega t + phase + angle_x)`, less their mean (a
+    /// three-wire network has no zero sequence), then alpha-beta by the
+    /// textbook formula: independent of the plant's sequence split.
+    fn abc_source(
+        grid: &GridParams,
+        v_peak_abc: [f64; 3],
+        angle_abc: [f64; 3],
+    ) -> impl Fn(f64) -> Vector2<f64> {
+        let (w, ph) = (TAU * grid.f_hz, grid.phase_rad);
+        move |t| {
+            let v: [f64; 3] =
+                core::array::from_fn(|x| v_peak_abc[x] * (w * t + ph + angle_abc[x]).cos());
+            let mean = (v[0] + v[1] + v[2]) / 3.0;
+            let (a, b, c) = (v[0] - mean, v[1] - mean, v[2] - mean);
+            Vector2::new(a, (b - c) / 3f64.sqrt())
+        }
+    }
+
+    /// The two faults of the ride-through suite, per unit of the peak
+    /// phase voltage: phase a to ground, and b to c.
+    fn faults(v_peak: f64) -> [([f64; 3], [f64; 3]); 2] {
+        let balanced = [0.0, -TAU / 3.0, TAU / 3.0];
+        [
+            ([0.0, v_peak, v_peak], balanced),
+            ([v_peak, 0.5 * v_peak, 0.5 * v_peak], [0.0, PI, PI]),
+        ]
+    }
+
+    #[test]
+    fn unbalanced_source_voltages_are_the_phase_cosines_without_zero_sequence() {
+        let grid = table_i_grid(TABLE_I_C_G_F);
+        let v_peak = PEAK_PER_LL_RMS * grid.v_ll_rms_v;
+        for (amp, ang) in faults(v_peak) {
+            let mut plant = Plant::new(table_i_filter(), grid, TABLE_I_TS_S).unwrap();
+            plant.set_source_phases(amp, ang).unwrap();
+            let want = abc_source(&grid, amp, ang);
+            for k in 0..200 {
+                let got = plant.true_state().v_g_abc_v;
+                let w = abc(want(k as f64 * TABLE_I_TS_S));
+                for x in 0..3 {
+                    assert!(
+                        (got[x] - w[x]).abs() < 1e-9 * v_peak,
+                        "k {k} phase {x}: {got:?} vs {w:?}"
+                    );
+                }
+                plant.step([0.0; 3]);
+            }
+            // A balanced amplitude ends the fault.
+            plant.set_source_amplitude(grid.v_ll_rms_v).unwrap();
+            assert!(plant.source_is_balanced());
+        }
+    }
+
+    #[test]
+    fn unbalanced_source_phase_jump_and_frequency_step_move_all_three_phases() {
+        let grid = table_i_grid(TABLE_I_C_G_F);
+        let v_peak = PEAK_PER_LL_RMS * grid.v_ll_rms_v;
+        let (amp, ang) = faults(v_peak)[1];
+        let mut plant = Plant::new(table_i_filter(), grid, TABLE_I_TS_S).unwrap();
+        plant.set_source_phases(amp, ang).unwrap();
+        plant.jump_source_phase(0.7).unwrap();
+        plant.set_source_frequency(51.0).unwrap();
+        let (t0, th0) = (plant.time_s(), plant.source_angle_rad());
+        for _ in 0..100 {
+            plant.step([0.0; 3]);
+        }
+        let theta = th0 + TAU * 51.0 * (plant.time_s() - t0);
+        let shifted = GridParams {
+            f_hz: 51.0,
+            phase_rad: theta - TAU * 51.0 * plant.time_s(),
+            ..grid
+        };
+        let want = abc(abc_source(&shifted, amp, ang)(plant.time_s()));
+        let got = plant.true_state().v_g_abc_v;
+        for x in 0..3 {
+            assert!(
+                (got[x] - want[x]).abs() < 1e-9 * v_peak,
+                "{got:?} vs {want:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn unbalanced_exact_step_matches_fine_rk4() {
+        for c_g_f in [TABLE_I_C_G_F, 0.0] {
+            let (filter, grid) = (table_i_filter(), table_i_grid(c_g_f));
+            let v_peak = PEAK_PER_LL_RMS * grid.v_ll_rms_v;
+            for (amp, ang) in faults(v_peak) {
+                let n = 800;
+                let mut plant = Plant::new(filter, grid, TABLE_I_TS_S).unwrap();
+                plant.set_source_phases(amp, ang).unwrap();
+                let e = arbitrary_e(v_peak);
+                let mut got = vec![network(&plant)];
+                for k in 0..n {
+                    plant.step(abc(e(k as f64 * TABLE_I_TS_S)));
+                    got.push(network(&plant));
+                }
+                let model = continuous_model(&filter, &grid).unwrap();
+                let want = rk4(
+                    &model,
+                    NetworkState::zeros(),
+                    TABLE_I_TS_S,
+                    n,
+                    32,
+                    |k, _| e(k as f64 * TABLE_I_TS_S),
+                    abc_source(&grid, amp, ang),
+                );
+                let err = relative_errors(&got, &want);
+                assert!(
+                    err.iter().all(|&e| e < 1e-6),
+                    "C_g {c_g_f}: relative errors {err:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn unbalanced_steady_state_is_the_per_phase_phasor_solution() {
+        // Per phase, with the zero sequence removed from the source, the
+        // network is one single-phase circuit: the PCC voltage is the
+        // nodal solution V = (E/Z_f + V_s/Z_g) / (1/Z_f + 1/Z_g + j w C_g).
+        for (filter, grid) in [
+            (table_i_filter(), table_i_grid(TABLE_I_C_G_F)),
+            (lab_filter(), lab_grid()),
+        ] {
+            let w = TAU * grid.f_hz;
+            let v_peak = PEAK_PER_LL_RMS * grid.v_ll_rms_v;
+            let z_f = Complex64::new(filter.r_f_ohm, w * filter.l_f_h);
+            let z_g = Complex64::new(grid.r_g_ohm, w * grid.l_g_h);
+            let y_c = Complex64::new(0.0, w * grid.c_g_f);
+            for (amp, ang) in faults(v_peak) {
+                let mut plant = Plant::new(filter, grid, TABLE_I_TS_S).unwrap();
+                for _ in 0..37 {
+                    plant.step([0.0; 3]);
+                }
+                plant.set_source_phases(amp, ang).unwrap();
+                let e_ab = Complex64::from_polar(1.02 * v_peak, grid.phase_rad + 0.2);
+                plant.set_steady_state(e_ab).unwrap();
+                let t = plant.time_s();
+                let v_s: [Complex64; 3] = core::array::from_fn(|x| {
+                    Complex64::from_polar(amp[x], grid.phase_rad + ang[x])
+                });
+                let v0 = (v_s[0] + v_s[1] + v_s[2]) / 3.0;
+                let got = plant.true_state().v_abc_v;
+                for x in 0..3 {
+                    let e_x = e_ab * Complex64::from_polar(1.0, -TAU * x as f64 / 3.0);
+                    let v = (e_x / z_f + (v_s[x] - v0) / z_g) / (1.0 / z_f + 1.0 / z_g + y_c);
+                    let want = (v * Complex64::from_polar(1.0, w * t)).re;
+                    assert!(
+                        (got[x] - want).abs() < 1e-9 * v_peak,
+                        "phase {x}: {got:?}, want {want}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn unbalanced_source_is_refused_with_a_negative_or_non_finite_value() {
+        let mut plant = Plant::new(table_i_filter(), table_i_grid(0.0), TABLE_I_TS_S).unwrap();
+        assert!(plant.set_source_phases([1.0, -1.0, 1.0], [0.0; 3]).is_err());
+        assert!(plant
+            .set_source_phases([1.0, 1.0, 1.0], [0.0, f64::NAN, 0.0])
+            .is_err());
+        assert!(plant.source_is_balanced());
     }
 }

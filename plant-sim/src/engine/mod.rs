@@ -254,6 +254,48 @@ pub struct Engine<T: Real> {
     last_out: Output<T>,
     frame_theta_rad: f64,
     frame_omega_rad_s: f64,
+    slips: PoleSlips,
+}
+
+/// Counts pole slips as a running accumulator (nothing kept per period):
+/// the angle `delta` from the grid source to the controller's frame,
+/// unwrapped from one period to the next, and how many times it has passed
+/// through an odd multiple of 180 deg.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PoleSlips {
+    /// `delta` unwrapped \[rad\].
+    unwrapped_rad: f64,
+    /// Passes through +-180 deg so far.
+    count: u64,
+}
+
+impl PoleSlips {
+    /// Starts at the angle `delta_rad` (wrapped).
+    pub fn new(delta_rad: f64) -> Self {
+        Self {
+            unwrapped_rad: gfm_firmware::wrap_angle(delta_rad),
+            count: 0,
+        }
+    }
+
+    /// Takes the next period's `delta_rad` (wrapped; it must move by less
+    /// than 180 deg per period, which any phase jump short of 180 deg does).
+    pub fn update(&mut self, delta_rad: f64) {
+        let before = self.unwrapped_rad;
+        self.unwrapped_rad += gfm_firmware::wrap_angle(delta_rad - before);
+        let turn = |x: f64| ((x + core::f64::consts::PI) / TAU).floor();
+        self.count += (turn(self.unwrapped_rad) - turn(before)).abs() as u64;
+    }
+
+    /// Passes through +-180 deg so far.
+    pub fn count(&self) -> u64 {
+        self.count
+    }
+
+    /// The angle from the source to the frame now, unwrapped \[rad\].
+    pub fn unwrapped_rad(&self) -> f64 {
+        self.unwrapped_rad
+    }
 }
 
 impl<T: Real> Engine<T> {
@@ -309,6 +351,7 @@ impl<T: Real> Engine<T> {
         }
         let next_event_tick = events.first().map_or(u64::MAX, |e| e.0);
         let last_m = plant.true_state();
+        let slips = PoleSlips::new(e0.arg() - plant.source_angle_rad());
         Ok(Self {
             controller,
             commands,
@@ -338,6 +381,7 @@ impl<T: Real> Engine<T> {
             },
             frame_theta_rad: e0.arg(),
             frame_omega_rad_s: omega,
+            slips,
         })
     }
 
@@ -381,6 +425,7 @@ impl<T: Real> Engine<T> {
             // Only the PCC voltage without C_g depends on it (feedthrough).
             self.plant.hold_converter_voltage(self.e_next_abc_v);
         }
+        let theta_source = self.plant.source_angle_rad();
         let m = self.plant.measure();
         let sampled = Measurements {
             i_abc_a: m.i_abc_a.map(T::lit),
@@ -410,6 +455,7 @@ impl<T: Real> Engine<T> {
                 self.frame_theta_rad += self.frame_omega_rad_s * self.ts_s;
             }
         }
+        self.slips.update(self.frame_theta_rad - theta_source);
         self.last_m = m;
         self.last_out = out;
         self.k += 1;
@@ -460,6 +506,18 @@ impl<T: Real> Engine<T> {
     /// The plant (read-only).
     pub fn plant(&self) -> &Plant {
         &self.plant
+    }
+
+    /// How many times the angle from the grid source to the controller's
+    /// frame has passed through +-180 deg (pole slips), so far.
+    pub fn pole_slips(&self) -> u64 {
+        self.slips.count()
+    }
+
+    /// The angle from the grid source to the controller's frame at the last
+    /// sample instant, unwrapped from the start \[rad\].
+    pub fn frame_to_source_rad(&self) -> f64 {
+        self.slips.unwrapped_rad()
     }
 
     /// Status of the last tick.
@@ -587,6 +645,12 @@ impl<T: Real> Engine<T> {
             Action::GridVoltage { v_ll_rms_v } => {
                 p.set_source_amplitude(v_ll_rms_v).map_err(Either::Plant)?
             }
+            Action::GridPhases {
+                v_peak_v,
+                angle_rad,
+            } => p
+                .set_source_phases(v_peak_v, angle_rad)
+                .map_err(Either::Plant)?,
             Action::PhaseJump { delta_rad } => {
                 p.jump_source_phase(delta_rad).map_err(Either::Plant)?
             }

@@ -148,6 +148,9 @@ pub struct Summary {
     pub fault: Option<FaultSummary>,
     /// First tick with a limited reference \[s\], if any.
     pub first_limiting_s: Option<f64>,
+    /// How many times the angle from the grid source (the simulator's own
+    /// source angle) to the controller's frame passed through +-180 deg.
+    pub pole_slips: u64,
     /// Final operating point.
     #[serde(rename = "final")]
     pub final_: Final,
@@ -237,6 +240,7 @@ pub fn summarise(scenario: &Scenario, trace: &Trace, controller_float: &str) -> 
                 .to_owned(),
         }),
         first_limiting_s: trace.first_limiting_s,
+        pole_slips: trace.pole_slips,
         final_: Final {
             t_s: end_s,
             p_pu: mean(&trace.dq.p),

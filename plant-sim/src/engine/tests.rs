@@ -252,3 +252,30 @@ fn the_plant_follows_the_output_step_with_returns() {
     assert_eq!(x.status, StatusCode::Disabled);
     assert!(b.controller().fault().is_none());
 }
+
+#[test]
+fn pole_slips_count_the_passes_through_180_deg() {
+    // The frame drifting against the source at 3 Hz for 1 s at 4 kHz:
+    // three turns, each one pass through +-180 deg, whatever the start.
+    for start in [0.0, 3.0, -3.0] {
+        let mut slips = PoleSlips::new(start);
+        let ts = 250e-6;
+        for k in 1..=4000 {
+            slips.update(start + std::f64::consts::TAU * 3.0 * k as f64 * ts);
+        }
+        assert_eq!(slips.count(), 3, "start {start}");
+        assert!((slips.unwrapped_rad() - start - 3.0 * std::f64::consts::TAU).abs() < 1e-9);
+    }
+    // Swinging back and forth by 170 deg crosses nothing; a swing through
+    // 180 deg and back is two passes.
+    let mut slips = PoleSlips::new(0.0);
+    for k in 0..1000 {
+        slips.update(170f64.to_radians() * (k as f64 * 0.01).sin());
+    }
+    assert_eq!(slips.count(), 0);
+    let mut slips = PoleSlips::new(0.0);
+    for k in 0..=100 {
+        slips.update(190f64.to_radians() * (k as f64 * std::f64::consts::PI / 100.0).sin());
+    }
+    assert_eq!(slips.count(), 2);
+}

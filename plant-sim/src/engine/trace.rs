@@ -76,6 +76,8 @@ pub struct Trace {
     pub first_limiting_s: Option<f64>,
     /// The last period recorded (kept whatever the decimation).
     pub last: Option<Sample>,
+    /// Pole slips counted by the engine up to the last period recorded.
+    pub pole_slips: u64,
     ticks: u64,
 }
 
@@ -102,6 +104,7 @@ impl Trace {
             fault: None,
             first_limiting_s: None,
             last: None,
+            pole_slips: 0,
             ticks: 0,
         }
     }
@@ -127,6 +130,7 @@ impl Trace {
             self.samples.push(s);
         }
         self.last = Some(s);
+        self.pole_slips = engine.pole_slips();
         self.ticks += 1;
     }
 

@@ -76,6 +76,14 @@ pub enum Action {
         /// New amplitude \[V rms line-line\].
         v_ll_rms_v: f64,
     },
+    /// Grid source phase voltages one by one (an asymmetrical fault):
+    /// `v_x = v_peak_v[x] cos(theta + angle_rad[x])`, `x = a, b, c`.
+    GridPhases {
+        /// Peak phase voltages \[V\].
+        v_peak_v: [f64; 3],
+        /// Phase angles \[rad\] (balanced: `0, -2 pi/3, 2 pi/3`).
+        angle_rad: [f64; 3],
+    },
     /// Grid source phase jump \[rad\] (positive: the source leaps ahead).
     PhaseJump {
         /// Jump \[rad\].
@@ -123,6 +131,21 @@ impl fmt::Display for Action {
                 write!(f, "{}", parts.join(", "))
             }
             Action::GridVoltage { v_ll_rms_v } => write!(f, "V_grid = {v_ll_rms_v} V"),
+            Action::GridPhases {
+                v_peak_v,
+                angle_rad,
+            } => {
+                write!(
+                    f,
+                    "V_grid,abc = [{}, {}, {}] V peak at [{}, {}, {}] deg",
+                    v_peak_v[0],
+                    v_peak_v[1],
+                    v_peak_v[2],
+                    angle_rad[0].to_degrees(),
+                    angle_rad[1].to_degrees(),
+                    angle_rad[2].to_degrees()
+                )
+            }
             Action::PhaseJump { delta_rad } => {
                 write!(f, "phase jump {:.3} deg", delta_rad.to_degrees())
             }
@@ -901,6 +924,45 @@ fn resolve_event(
         }
         actions.push(Action::GridVoltage { v_ll_rms_v });
     }
+    match (ev.v_grid_abc_pu, ev.v_grid_abc_deg) {
+        (None, None) => {}
+        (None, Some(_)) => {
+            return Err(err(
+                "v_grid_abc_deg",
+                "needs `v_grid_abc_pu`: the angles come with the amplitudes".into(),
+            ))
+        }
+        (Some(_), _) if v.is_some() => {
+            return Err(err(
+                "v_grid_abc_pu",
+                "give `v_grid_abc_pu` or `v_grid_pu`/`v_grid_ll_rms_v`, not both".into(),
+            ))
+        }
+        (Some(pu), deg) => {
+            for (x, a) in pu.iter().enumerate() {
+                if !(a.is_finite() && *a >= 0.0) {
+                    return Err(err(
+                        &format!("v_grid_abc_pu[{x}]"),
+                        format!("{a} pu: must be finite and not negative"),
+                    ));
+                }
+            }
+            let deg = deg.unwrap_or([0.0, -120.0, 120.0]);
+            for (x, a) in deg.iter().enumerate() {
+                if !a.is_finite() {
+                    return Err(err(
+                        &format!("v_grid_abc_deg[{x}]"),
+                        format!("{a} deg: must be finite"),
+                    ));
+                }
+            }
+            let v_peak_nominal = crate::plant::PEAK_PER_LL_RMS * cx.grid.v_ll_rms_v;
+            actions.push(Action::GridPhases {
+                v_peak_v: pu.map(|a| a * v_peak_nominal),
+                angle_rad: deg.map(f64::to_radians),
+            });
+        }
+    }
     if let Some(deg) = ev.phase_jump_deg {
         if !deg.is_finite() {
             return Err(err("phase_jump_deg", format!("{deg}: must be finite")));
@@ -1000,7 +1062,7 @@ fn resolve_event(
         return Err(err(
             "t_s",
             "the event does nothing: give at least one of f_ff_hz, p_r_pu, q_r_pu, v_grid_pu, \
-             v_grid_ll_rms_v, phase_jump_deg, f_grid_hz, rocof_hz_s + ramp_duration_s, \
+             v_grid_ll_rms_v, v_grid_abc_pu, phase_jump_deg, f_grid_hz, rocof_hz_s + ramp_duration_s, \
              l_g_h/scr, r_g_ohm/r_over_x, c_g_f/c_g_pu"
                 .into(),
         ));

@@ -247,6 +247,8 @@ pub struct EventSpec {
     pub q_r_pu: Option<f64>,
     pub v_grid_pu: Option<f64>,
     pub v_grid_ll_rms_v: Option<f64>,
+    pub v_grid_abc_pu: Option<[f64; 3]>,
+    pub v_grid_abc_deg: Option<[f64; 3]>,
     pub phase_jump_deg: Option<f64>,
     pub f_grid_hz: Option<f64>,
     pub rocof_hz_s: Option<f64>,

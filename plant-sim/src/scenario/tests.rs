@@ -452,6 +452,26 @@ fn other_impossible_values_are_refused_with_their_field() {
         ),
         ("f_ff_hz = 1500", "label = \"nothing\"", "events[0].t_s"),
         (
+            "f_ff_hz = 1500",
+            "v_grid_abc_pu = [1.0, -0.5, 1.0]",
+            "events[0].v_grid_abc_pu[1]",
+        ),
+        (
+            "f_ff_hz = 1500",
+            "v_grid_abc_pu = [1.0, 0.5, 0.5]\nv_grid_abc_deg = [0.0, nan, 180.0]",
+            "events[0].v_grid_abc_deg[1]",
+        ),
+        (
+            "f_ff_hz = 1500",
+            "v_grid_abc_deg = [0.0, 180.0, 180.0]",
+            "events[0].v_grid_abc_deg",
+        ),
+        (
+            "f_ff_hz = 1500",
+            "v_grid_abc_pu = [0.0, 1.0, 1.0]\nv_grid_pu = 1.0",
+            "events[0].v_grid_abc_pu",
+        ),
+        (
             "va = \"conventional\" }",
             "va = \"conventional\", v_dc_v = 100e3 }",
             "converter.v_dc_v",
@@ -488,4 +508,39 @@ fn include_cycles_end_with_an_error() {
     );
     let e = Scenario::load(p).unwrap_err();
     assert!(e.to_string().contains("nested"), "{e}");
+}
+
+#[test]
+fn an_asymmetrical_fault_resolves_to_peak_phase_voltages_and_angles() {
+    let text = GOOD.replace(
+        "f_ff_hz = 1500",
+        "v_grid_abc_pu = [1.0, 0.5, 0.5]\nv_grid_abc_deg = [0.0, 180.0, 180.0]\n\n\
+         [[events]]\nt_s = 4.5\nv_grid_abc_pu = [0.0, 1.0, 1.0]\n\n\
+         [[events]]\nt_s = 5.0\nv_grid_pu = 1.0",
+    );
+    let s = load("abc", &text).unwrap();
+    let v_peak = crate::plant::PEAK_PER_LL_RMS * s.grid.v_ll_rms_v;
+    let Action::GridPhases {
+        v_peak_v,
+        angle_rad,
+    } = s.events[0].actions[0]
+    else {
+        panic!("{:?}", s.events[0].actions)
+    };
+    assert_eq!(v_peak_v, [v_peak, 0.5 * v_peak, 0.5 * v_peak]);
+    assert_eq!(angle_rad, [0.0, 180f64.to_radians(), 180f64.to_radians()]);
+    // Balanced angles by default.
+    let Action::GridPhases { angle_rad, .. } = s.events[1].actions[0] else {
+        panic!("{:?}", s.events[1].actions)
+    };
+    assert_eq!(
+        angle_rad,
+        [0.0, (-120f64).to_radians(), 120f64.to_radians()]
+    );
+    assert_eq!(
+        s.events[2].actions,
+        vec![Action::GridVoltage {
+            v_ll_rms_v: s.grid.v_ll_rms_v
+        }]
+    );
 }
