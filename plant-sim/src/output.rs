@@ -37,9 +37,9 @@ pub const CSV_COLUMNS: [&str; 24] = [
     "status",
 ];
 
-/// Writes one CSV row of `s` (no newline handling beyond `\n`).
-pub fn write_csv_row(w: &mut impl Write, s: &Sample) -> io::Result<()> {
-    let numbers = [
+/// The numeric columns of `s`, in [`CSV_COLUMNS`] order (all but `status`).
+pub fn sample_numbers(s: &Sample) -> [f64; 23] {
+    [
         s.t_s,
         s.i_dq_pu[0],
         s.i_dq_pu[1],
@@ -63,20 +63,71 @@ pub fn write_csv_row(w: &mut impl Write, s: &Sample) -> io::Result<()> {
         s.f_hz,
         s.e_pu,
         s.f_ff_hz,
-    ];
-    for x in numbers {
-        write!(w, "{x},")?;
+    ]
+}
+
+/// Writes one CSV row of `s` (no newline handling beyond `\n`). Numbers are
+/// the shortest decimal that reads back to the same `f64` (`zmij`), `inf`,
+/// `-inf` or `NaN`.
+pub fn write_csv_row(w: &mut impl Write, s: &Sample) -> io::Result<()> {
+    let mut buf = zmij::Buffer::new();
+    for x in sample_numbers(s) {
+        w.write_all(buf.format(x).as_bytes())?;
+        w.write_all(b",")?;
     }
-    writeln!(w, "{}", s.status.name())
+    w.write_all(s.status.name().as_bytes())?;
+    w.write_all(b"\n")
+}
+
+/// Where the samples of a run go as it runs: a CSV or a Parquet file.
+pub trait SampleSink {
+    /// Writes the next kept sample.
+    fn write(&mut self, s: &Sample) -> io::Result<()>;
+    /// Writes what is buffered and closes the file.
+    fn finish(self: Box<Self>) -> io::Result<()>;
+}
+
+/// The samples as CSV with a header row, written as they come.
+pub struct CsvWriter<W: Write> {
+    w: W,
+}
+
+impl<W: Write> CsvWriter<W> {
+    /// Writes the header row to `w`.
+    pub fn new(mut w: W) -> io::Result<Self> {
+        writeln!(w, "{}", CSV_COLUMNS.join(","))?;
+        Ok(Self { w })
+    }
+
+    /// Writes the buffered rows and returns the writer.
+    pub fn into_inner(mut self) -> io::Result<W> {
+        self.w.flush()?;
+        Ok(self.w)
+    }
+}
+
+impl<W: Write> SampleSink for CsvWriter<W> {
+    fn write(&mut self, s: &Sample) -> io::Result<()> {
+        write_csv_row(&mut self.w, s)
+    }
+
+    fn finish(self: Box<Self>) -> io::Result<()> {
+        self.into_inner().map(drop)
+    }
+}
+
+/// A CSV file at `path` for samples.
+pub fn csv_file(path: &Path) -> io::Result<CsvWriter<BufWriter<File>>> {
+    CsvWriter::new(BufWriter::with_capacity(1 << 16, File::create(path)?))
 }
 
 /// Writes the trace's samples to `w` as CSV with a header row.
 pub fn write_csv(w: &mut impl Write, trace: &Trace) -> io::Result<()> {
-    writeln!(w, "{}", CSV_COLUMNS.join(","))?;
+    let mut csv = CsvWriter::new(w)?;
     for s in &trace.samples {
-        write_csv_row(w, s)?;
+        csv.write(s)?;
     }
-    w.flush()
+    csv.into_inner().map(drop)
 }
 
 /// Writes the trace's samples to the file `path` as CSV.

@@ -199,3 +199,35 @@ fn help_explains_every_option() {
     let o = run(&["--help"]);
     assert!(text(&o.stdout).contains("run"));
 }
+
+#[test]
+fn set_overrides_a_field_and_a_bad_one_is_refused_naming_its_key() {
+    let out_dir = scratch("set");
+    let sc = scenario("sim-imc-ff50");
+    let o = run(&[
+        "run",
+        sc.to_str().unwrap(),
+        "--json",
+        "--out",
+        out_dir.to_str().unwrap(),
+        "--set",
+        "run.duration_s=2.5",
+        "--set",
+        "events[0].t_s=1.5",
+        "--set",
+        "events[1].t_s=2",
+        "--set",
+        "grid.c_g_pu=0",
+        "--decimate",
+        "100",
+    ]);
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["ticks"], 10_000);
+    assert_eq!(v["segments"][1]["t_start_s"], 1.5);
+    let bad = run(&["stability", sc.to_str().unwrap(), "--set", "grid.scr=-3"]);
+    assert_eq!(bad.status.code(), Some(2));
+    let err = text(&bad.stderr);
+    assert!(err.contains("`grid.scr`"), "{err}");
+    let _ = std::fs::remove_dir_all(out_dir);
+}

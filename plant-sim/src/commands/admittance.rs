@@ -13,7 +13,7 @@ use plant_sim::admittance::{
 };
 use plant_sim::analysis::nyquist::log_space;
 use plant_sim::analysis::passivity::lambda_min;
-use plant_sim::scenario::Scenario;
+use plant_sim::scenario::{Override, Scenario};
 use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -91,6 +91,13 @@ pub struct AdmittanceArgs {
     /// Scenario file (TOML), e.g. params/scenarios/sim-conv-ff1500.toml.
     #[arg(value_name = "SCENARIO.toml")]
     pub scenario: PathBuf,
+
+    /// Override a scenario field, by the key path the errors use (repeatable):
+    /// --set grid.scr=10 --set converter.f_ff_hz=1500 --set events[1].t_s=3.5.
+    /// A quantity may be given in the other unit (grid.c_g_pu over a file
+    /// that sets c_g_f). Validated exactly as the file is.
+    #[arg(long = "set", value_name = "KEY=VALUE", value_parser = super::parse_set)]
+    pub set: Vec<Override>,
 
     /// How to obtain Y.
     #[arg(long, value_enum)]
@@ -171,7 +178,7 @@ fn row(w: &mut impl Write, f_hz: f64, y: &Matrix2<Complex64>) -> std::io::Result
 
 /// Runs the subcommand; returns the exit code.
 pub fn main(args: &AdmittanceArgs) -> ExitCode {
-    let scenario = match Scenario::load(&args.scenario) {
+    let scenario = match Scenario::load_with(&args.scenario, &args.set) {
         Ok(s) => s,
         Err(e) => return fail(EXIT_BAD_INPUT, e),
     };

@@ -11,7 +11,13 @@ pub mod reproduce;
 pub mod run;
 pub mod stability;
 
+use plant_sim::scenario::Override;
 use std::process::ExitCode;
+
+/// clap's parser of `--set KEY=VALUE`.
+pub fn parse_set(s: &str) -> Result<Override, String> {
+    Override::parse(s).map_err(|e| e.to_string())
+}
 
 /// Bad input: the command line or a scenario file.
 pub const EXIT_BAD_INPUT: u8 = 2;

@@ -3,12 +3,12 @@
 use super::{fail, EXIT_BAD_INPUT, EXIT_FAILED};
 use gfm_firmware::Real;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use plant_sim::engine::summary::{summarise, Summary};
+use plant_sim::engine::summary::{Summary, SummaryBuilder};
 use plant_sim::engine::trace::Trace;
 use plant_sim::engine::{Engine, EngineError};
-use plant_sim::output::{summary_json, summary_text, write_csv_file};
+use plant_sim::output::{csv_file, summary_json, summary_text, SampleSink};
 use plant_sim::plot::{draw_dq, full_figure, zoom_figure};
-use plant_sim::scenario::Scenario;
+use plant_sim::scenario::{Override, Scenario};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -30,6 +30,13 @@ pub struct RunArgs {
     /// inside it (the converter and grid files) are relative to it.
     #[arg(value_name = "SCENARIO.toml")]
     pub scenario: PathBuf,
+
+    /// Override a scenario field, by the key path the errors use (repeatable):
+    /// --set grid.scr=10 --set converter.f_ff_hz=1500 --set events[1].t_s=3.5.
+    /// A quantity may be given in the other unit (grid.c_g_pu over a file
+    /// that sets c_g_f). Validated exactly as the file is.
+    #[arg(long = "set", value_name = "KEY=VALUE", value_parser = super::parse_set)]
+    pub set: Vec<Override>,
 
     /// Directory for the output files (created if missing): NAME.csv and, with
     /// --plot, NAME-dq.png/.svg and NAME-dq-zoom.png/.svg.
@@ -70,7 +77,7 @@ pub struct RunArgs {
 
 /// Runs the subcommand; returns the exit code.
 pub fn main(args: &RunArgs) -> ExitCode {
-    let scenario = match Scenario::load(&args.scenario) {
+    let scenario = match Scenario::load_with(&args.scenario, &args.set) {
         Ok(s) => s,
         Err(e) => return fail(EXIT_BAD_INPUT, e),
     };
@@ -91,26 +98,29 @@ pub fn main(args: &RunArgs) -> ExitCode {
         );
     }
 
-    let started = Instant::now();
-    let (trace, float) = if args.double {
-        (simulate::<f64>(&scenario, args.decimate), "f64")
-    } else {
-        (simulate::<f32>(&scenario, args.decimate), "f32")
+    let csv = args.out.join(format!("{}.csv", scenario.name));
+    let sink = match csv_file(&csv) {
+        Ok(w) => Box::new(w),
+        Err(e) => return fail(EXIT_FAILED, format!("{}: {e}", csv.display())),
     };
-    let trace = match trace {
-        Ok(t) => t,
-        Err(e) => return fail(EXIT_FAILED, format!("{}: {e}", scenario.file.display())),
+    let started = Instant::now();
+    let run = if args.double {
+        simulate::<f64>(&scenario, args, sink, "f64")
+    } else {
+        simulate::<f32>(&scenario, args, sink, "f32")
+    };
+    let (summary, trace) = match run {
+        Ok(r) => r,
+        Err(RunError::Engine(e)) => {
+            return fail(EXIT_FAILED, format!("{}: {e}", scenario.file.display()))
+        }
+        Err(RunError::Write(e)) => return fail(EXIT_FAILED, format!("{}: {e}", csv.display())),
     };
     let simulated = started.elapsed();
-    let summary = summarise(&scenario, &trace, float);
 
-    let csv = args.out.join(format!("{}.csv", scenario.name));
-    if let Err(e) = write_csv_file(&csv, &trace) {
-        return fail(EXIT_FAILED, format!("{}: {e}", csv.display()));
-    }
     let mut figures = Vec::new();
-    if args.plot {
-        match plot(&scenario, &trace, &summary, &args.out) {
+    if let Some(trace) = &trace {
+        match plot(&scenario, trace, &summary, &args.out) {
             Ok(f) => figures = f,
             Err(e) => return fail(EXIT_FAILED, e),
         }
@@ -140,18 +150,34 @@ pub fn main(args: &RunArgs) -> ExitCode {
         println!(
             "  {:.2} s wall, {:.2} million control periods per second (with recording)",
             simulated.as_secs_f64(),
-            trace.ticks() as f64 / simulated.as_secs_f64().max(1e-9) / 1e6
+            summary.ticks as f64 / simulated.as_secs_f64().max(1e-9) / 1e6
         );
     }
     ExitCode::SUCCESS
 }
 
-/// The run, with a progress bar on stderr once it has taken a second (only
-/// when stderr is a terminal).
-fn simulate<T: Real>(scenario: &Scenario, decimate: u64) -> Result<Trace, EngineError> {
-    let mut engine = Engine::<T>::new(scenario)?;
+/// Why a run stopped.
+enum RunError {
+    Engine(EngineError),
+    Write(std::io::Error),
+}
+
+/// The run, streamed: every period goes to the summary accumulator, every
+/// `decimate`-th to `sink` as it is computed, and (with `--plot` only) to an
+/// in-memory trace for the figures. A progress bar shows on stderr once it
+/// has taken a second (only when stderr is a terminal).
+fn simulate<T: Real>(
+    scenario: &Scenario,
+    args: &RunArgs,
+    mut sink: Box<dyn SampleSink>,
+    float: &str,
+) -> Result<(Summary, Option<Trace>), RunError> {
+    let mut engine = Engine::<T>::new(scenario).map_err(RunError::Engine)?;
     let total = engine.ticks_total();
-    let mut trace = Trace::new(scenario.ts_s(), decimate, total);
+    let mut summary = SummaryBuilder::new(scenario, float);
+    let mut trace = args
+        .plot
+        .then(|| Trace::new(scenario.ts_s(), args.decimate, total));
     let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::hidden());
     bar.set_style(
         ProgressStyle::with_template(
@@ -164,8 +190,21 @@ fn simulate<T: Real>(scenario: &Scenario, decimate: u64) -> Result<Trace, Engine
     let started = Instant::now();
     let mut shown = false;
     let chunk = (total / 200).clamp(1000, 100_000);
+    let decimate = args.decimate;
     while !engine.is_done() {
-        engine.run_for(chunk, |e| trace.record(e))?;
+        let end = (engine.ticks_done() + chunk).min(total);
+        while engine.ticks_done() < end {
+            let k = engine.ticks_done();
+            engine.step().map_err(RunError::Engine)?;
+            let s = engine.sample();
+            summary.push(&s);
+            if k % decimate == 0 {
+                sink.write(&s).map_err(RunError::Write)?;
+            }
+            if let Some(t) = &mut trace {
+                t.push(s);
+            }
+        }
         if !shown && tty && started.elapsed() > Duration::from_secs(1) {
             bar.set_draw_target(ProgressDrawTarget::stderr());
             shown = true;
@@ -173,7 +212,8 @@ fn simulate<T: Real>(scenario: &Scenario, decimate: u64) -> Result<Trace, Engine
         bar.set_position(engine.ticks_done());
     }
     bar.finish_and_clear();
-    Ok(trace)
+    sink.finish().map_err(RunError::Write)?;
+    Ok((summary.finish(), trace))
 }
 
 fn plot(

@@ -7,7 +7,7 @@ use plant_sim::admittance::stability::{
     assess, feedforward_at, feedforward_cases, time_domain, Assessment,
 };
 use plant_sim::admittance::{LoopError, LoopSetup};
-use plant_sim::scenario::Scenario;
+use plant_sim::scenario::{Override, Scenario};
 use serde_json::json;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -52,6 +52,13 @@ pub struct StabilityArgs {
     #[arg(value_name = "SCENARIO.toml")]
     pub scenario: PathBuf,
 
+    /// Override a scenario field, by the key path the errors use (repeatable):
+    /// --set grid.scr=10 --set converter.f_ff_hz=1500 --set events[1].t_s=3.5.
+    /// A quantity may be given in the other unit (grid.c_g_pu over a file
+    /// that sets c_g_f). Validated exactly as the file is.
+    #[arg(long = "set", value_name = "KEY=VALUE", value_parser = super::parse_set)]
+    pub set: Vec<Override>,
+
     /// Print one JSON object on stdout instead of the text report.
     #[arg(long)]
     pub json: bool,
@@ -92,7 +99,7 @@ fn ff_text(ff: Option<f64>) -> String {
 
 /// Runs the subcommand; returns the exit code.
 pub fn main(args: &StabilityArgs) -> ExitCode {
-    let scenario = match Scenario::load(&args.scenario) {
+    let scenario = match Scenario::load_with(&args.scenario, &args.set) {
         Ok(s) => s,
         Err(e) => return fail(EXIT_BAD_INPUT, e),
     };

@@ -202,6 +202,8 @@ pub struct Sample {
     pub f_ff_hz: f64,
     /// Controller status.
     pub status: StatusCode,
+    /// Pole slips counted so far ([`Engine::pole_slips`]).
+    pub pole_slips: u64,
 }
 
 /// A call the engine made on its controller, with the arguments it passed:
@@ -567,6 +569,7 @@ impl<T: Real> Engine<T> {
             e_pu: if active { f64_of(tel.e_pu) } else { 0.0 },
             f_ff_hz: self.f_ff_hz,
             status: StatusCode::from_status(out.status),
+            pole_slips: self.slips.count(),
         }
     }
 

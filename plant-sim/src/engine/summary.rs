@@ -38,6 +38,10 @@
 //!    not stable, whatever the fitted rate (near zero for a limit cycle).
 //! 3. **Trip.** A segment that ends in a controller trip is not stable.
 //!
+//! A segment longer than [`MAX_SEGMENT_TICKS`] periods is analysed over its
+//! first [`MAX_SEGMENT_TICKS`] periods (`fit_end_s` tells where the fitted
+//! window ends); the segment still reports its whole span.
+//!
 //! An estimator failure (a segment too short) gives `stable = null` and
 //! `error`.
 //!
@@ -52,12 +56,14 @@
 //! `final.p_pu`, `final.q_pu` are the means of `P`, `Q` over the last
 //! 0.1 s of the run (five 50 Hz periods), next to the references.
 
-use super::trace::Trace;
+use super::trace::{DqRecord, FaultRecord, Trace};
+use super::{Sample, StatusCode};
 use crate::analysis::oscillation::{
     estimate_oscillation, OscillationOptions, NO_OSCILLATION_GROWTH_PER_S,
 };
 use crate::scenario::{ticks_until, Scenario};
 use serde::Serialize;
+use std::collections::VecDeque;
 
 /// Averaging window of the final values \[s\].
 pub const FINAL_WINDOW_S: f64 = 0.1;
@@ -163,92 +169,283 @@ impl Summary {
     }
 }
 
-/// Analyses `trace` of a run of `scenario`.
-pub fn summarise(scenario: &Scenario, trace: &Trace, controller_float: &str) -> Summary {
-    let ts = trace.ts_s;
-    let n = trace.dq.len();
-    let end_s = n as f64 * ts;
-    let fault_s = trace.fault.map(|f| f.t_s);
+/// Periods of a segment that the analysis keeps: the first `2^18` (65 s at
+/// 4 kHz, 5.2 s at 50 kHz). A segment holds one regime, excited by the event
+/// that starts it, so its beginning carries the verdict; bounding it bounds
+/// the memory of a run of any length (about 33 B per kept period, plus the
+/// estimator's working copy).
+pub const MAX_SEGMENT_TICKS: usize = 1 << 18;
 
-    // Boundaries: settle_s, then event times after it.
-    let mut starts: Vec<(f64, Option<String>)> = vec![(scenario.settle_s, None)];
-    for ev in &scenario.events {
-        if ev.t_s > scenario.settle_s - 0.5 * ts {
-            match starts.last_mut() {
-                Some(last) if (last.0 - ev.t_s).abs() < 0.5 * ts => {
-                    let l = last.1.get_or_insert_with(String::new);
-                    if !l.is_empty() {
-                        l.push_str("; ");
+/// Where a segment starts: its time, first tick and event label.
+#[derive(Clone, Debug, PartialEq)]
+struct Start {
+    t_s: f64,
+    k: u64,
+    label: Option<String>,
+}
+
+/// The segment being recorded.
+#[derive(Clone, Debug)]
+struct Open {
+    index: usize,
+    k0: u64,
+    record: DqRecord,
+}
+
+/// The summary as a running accumulator: [`push`](Self::push) every period
+/// of a run as it goes, [`finish`](Self::finish) at the end. It holds the
+/// segment being recorded (at most [`MAX_SEGMENT_TICKS`] periods) and the
+/// last [`FINAL_WINDOW_S`] of `P`, `Q`, so its memory does not grow with the
+/// run; each segment is analysed as soon as it ends.
+#[derive(Clone, Debug)]
+pub struct SummaryBuilder {
+    scenario: String,
+    file: String,
+    duration_s: f64,
+    tau_d_s: f64,
+    controller_float: String,
+    floor_pu: f64,
+    ts_s: f64,
+    starts: Vec<Start>,
+    next: usize,
+    open: Option<Open>,
+    segments: Vec<Segment>,
+    stopped: bool,
+    fault: Option<FaultRecord>,
+    first_limiting_s: Option<f64>,
+    tail_len: usize,
+    tail_pq: VecDeque<(f64, f64)>,
+    refs_pq: (f64, f64),
+    pole_slips: u64,
+    ticks: u64,
+}
+
+impl SummaryBuilder {
+    /// An accumulator for a run of `scenario` with the controller in
+    /// `controller_float` (`f32`, `f64`).
+    pub fn new(scenario: &Scenario, controller_float: &str) -> Self {
+        let ts = scenario.ts_s();
+        // Boundaries: settle_s, then event times after it.
+        let mut starts: Vec<(f64, Option<String>)> = vec![(scenario.settle_s, None)];
+        for ev in &scenario.events {
+            if ev.t_s > scenario.settle_s - 0.5 * ts {
+                match starts.last_mut() {
+                    Some(last) if (last.0 - ev.t_s).abs() < 0.5 * ts => {
+                        let l = last.1.get_or_insert_with(String::new);
+                        if !l.is_empty() {
+                            l.push_str("; ");
+                        }
+                        l.push_str(&ev.label);
                     }
-                    l.push_str(&ev.label);
+                    _ => starts.push((ev.t_s, Some(ev.label.clone()))),
                 }
-                _ => starts.push((ev.t_s, Some(ev.label.clone()))),
             }
+        }
+        let tail_len = ((FINAL_WINDOW_S / ts).round() as usize).max(1);
+        Self {
+            scenario: scenario.name.clone(),
+            file: scenario.file.display().to_string(),
+            duration_s: scenario.duration_s,
+            tau_d_s: (f64::from(scenario.computation_delay_periods) + 0.5) * ts,
+            controller_float: controller_float.to_owned(),
+            floor_pu: scenario.floor_pu,
+            ts_s: ts,
+            starts: starts
+                .into_iter()
+                .map(|(t_s, label)| Start {
+                    t_s,
+                    k: ticks_until(t_s, ts),
+                    label,
+                })
+                .collect(),
+            next: 0,
+            open: None,
+            segments: Vec::new(),
+            stopped: false,
+            fault: None,
+            first_limiting_s: None,
+            tail_len,
+            tail_pq: VecDeque::with_capacity(tail_len),
+            refs_pq: (0.0, 0.0),
+            pole_slips: 0,
+            ticks: 0,
         }
     }
-    let mut segments = Vec::new();
-    for (i, (t0, label)) in starts.iter().enumerate() {
-        let mut t1 = starts.get(i + 1).map_or(end_s, |s| s.0).min(end_s);
-        let mut tripped = false;
-        if let Some(tf) = fault_s {
-            if *t0 >= tf {
+
+    /// Takes the next period of the run (tick `k` is the `k`-th call).
+    pub fn push(&mut self, s: &Sample) {
+        let k = self.ticks;
+        match s.status {
+            StatusCode::Fault(fault) if self.fault.is_none() => {
+                self.fault = Some(FaultRecord { t_s: s.t_s, fault });
+                if !self.stopped {
+                    // Segments that end before the trip end as usual; the
+                    // one holding it ends at it, and later ones are left out.
+                    self.advance(k, Some(s.t_s));
+                    if let Some(open) = self.open.take() {
+                        self.close(open, s.t_s, true);
+                    }
+                    self.stopped = true;
+                }
+            }
+            StatusCode::LimitingCurrent
+            | StatusCode::LimitingVoltage
+            | StatusCode::LimitingBoth
+                if self.first_limiting_s.is_none() =>
+            {
+                self.first_limiting_s = Some(s.t_s);
+            }
+            _ => {}
+        }
+        if !self.stopped {
+            self.advance(k, None);
+            if let Some(open) = &mut self.open {
+                if open.record.len() < MAX_SEGMENT_TICKS {
+                    open.record.push(s);
+                }
+            }
+        }
+        if self.tail_pq.len() == self.tail_len {
+            self.tail_pq.pop_front();
+        }
+        self.tail_pq.push_back((s.p_pu, s.q_pu));
+        self.refs_pq = (s.p_r_pu, s.q_r_pu);
+        self.pole_slips = s.pole_slips;
+        self.ticks += 1;
+    }
+
+    /// Closes the open segment and opens the next while tick `k` has reached
+    /// the next start (and, at a trip at `before_s`, that start is before it).
+    fn advance(&mut self, k: u64, before_s: Option<f64>) {
+        while let Some(next) = self.starts.get(self.next) {
+            if k < next.k || before_s.is_some_and(|tf| next.t_s >= tf) {
                 break;
             }
-            tripped = tf <= t1;
-            t1 = t1.min(tf);
+            let (t1, k0) = (next.t_s, next.k);
+            if let Some(open) = self.open.take() {
+                self.close(open, t1, false);
+            }
+            self.open = Some(Open {
+                index: self.next,
+                k0,
+                record: DqRecord::default(),
+            });
+            self.next += 1;
         }
-        let (k0, k1) = (
-            (ticks_until(*t0, ts) as usize).min(n),
-            (ticks_until(t1, ts) as usize).min(n),
-        );
-        segments.push(analyse(
-            trace,
-            *t0,
+    }
+
+    fn close(&mut self, open: Open, t1: f64, tripped: bool) {
+        let start = &self.starts[open.index];
+        self.segments.push(analyse(
+            &open.record,
+            self.ts_s,
+            start.t_s,
             t1,
-            k0,
-            k1,
-            label.clone(),
-            scenario.floor_pu,
+            open.k0,
+            start.label.clone(),
+            self.floor_pu,
             tripped,
         ));
     }
 
-    let k_final = ((FINAL_WINDOW_S / ts).round() as usize).clamp(1, n.max(1));
-    let mean = |x: &[f64]| {
-        let tail = &x[x.len().saturating_sub(k_final)..];
-        if tail.is_empty() {
-            0.0
-        } else {
-            tail.iter().sum::<f64>() / tail.len() as f64
+    /// The summary of the periods pushed.
+    pub fn finish(mut self) -> Summary {
+        let end_s = self.ticks as f64 * self.ts_s;
+        if !self.stopped {
+            let t1 = self
+                .starts
+                .get(self.next)
+                .map_or(end_s, |s| s.t_s)
+                .min(end_s);
+            if let Some(open) = self.open.take() {
+                self.close(open, t1, false);
+            }
+            // Segments that start after the last period: nothing to analyse.
+            for i in self.next..self.starts.len() {
+                let t1 = self.starts.get(i + 1).map_or(end_s, |s| s.t_s).min(end_s);
+                self.close(
+                    Open {
+                        index: i,
+                        k0: self.ticks,
+                        record: DqRecord::default(),
+                    },
+                    t1,
+                    false,
+                );
+            }
         }
-    };
-    let (p_r, q_r) = trace.last.map_or((0.0, 0.0), |s| (s.p_r_pu, s.q_r_pu));
-    Summary {
-        scenario: scenario.name.clone(),
-        file: scenario.file.display().to_string(),
-        ticks: trace.ticks(),
-        ts_s: ts,
-        duration_s: scenario.duration_s,
-        tau_d_s: (f64::from(scenario.computation_delay_periods) + 0.5) * ts,
-        controller_float: controller_float.to_owned(),
-        segments,
-        fault: trace.fault.map(|f| FaultSummary {
-            t_s: f.t_s,
-            kind: super::StatusCode::Fault(f.fault)
-                .name()
-                .trim_start_matches("fault_")
-                .to_owned(),
-        }),
-        first_limiting_s: trace.first_limiting_s,
-        pole_slips: trace.pole_slips,
-        final_: Final {
-            t_s: end_s,
-            p_pu: mean(&trace.dq.p),
-            q_pu: mean(&trace.dq.q),
-            p_r_pu: p_r,
-            q_r_pu: q_r,
-        },
+        let n = self.tail_pq.len();
+        let mean = |x: fn(&(f64, f64)) -> f64| {
+            if n == 0 {
+                0.0
+            } else {
+                self.tail_pq.iter().map(x).sum::<f64>() / n as f64
+            }
+        };
+        Summary {
+            scenario: self.scenario.clone(),
+            file: self.file.clone(),
+            ticks: self.ticks,
+            ts_s: self.ts_s,
+            duration_s: self.duration_s,
+            tau_d_s: self.tau_d_s,
+            controller_float: self.controller_float.clone(),
+            fault: self.fault.map(|f| FaultSummary {
+                t_s: f.t_s,
+                kind: StatusCode::Fault(f.fault)
+                    .name()
+                    .trim_start_matches("fault_")
+                    .to_owned(),
+            }),
+            first_limiting_s: self.first_limiting_s,
+            pole_slips: self.pole_slips,
+            final_: Final {
+                t_s: end_s,
+                p_pu: mean(|pq| pq.0),
+                q_pu: mean(|pq| pq.1),
+                p_r_pu: self.refs_pq.0,
+                q_r_pu: self.refs_pq.1,
+            },
+            segments: std::mem::take(&mut self.segments),
+        }
     }
+}
+
+/// Analyses `trace` of a run of `scenario` (the periods it recorded, replayed
+/// through a [`SummaryBuilder`]).
+pub fn summarise(scenario: &Scenario, trace: &Trace, controller_float: &str) -> Summary {
+    let mut b = SummaryBuilder::new(scenario, controller_float);
+    let d = &trace.dq;
+    let fault_k = trace
+        .fault
+        .map(|f| ((f.t_s / trace.ts_s).round() as usize, f));
+    for k in 0..d.len() {
+        let status = match fault_k {
+            Some((kf, f)) if k >= kf => StatusCode::Fault(f.fault),
+            _ if d.limiting[k] => StatusCode::LimitingCurrent,
+            _ => StatusCode::Running,
+        };
+        let t_s = match fault_k {
+            Some((kf, f)) if k == kf => f.t_s,
+            _ => trace.t_of(k),
+        };
+        let (p_r_pu, q_r_pu) = trace.last.map_or((0.0, 0.0), |s| (s.p_r_pu, s.q_r_pu));
+        b.push(&Sample {
+            t_s,
+            i_dq_pu: [d.i_d[k], d.i_q[k]],
+            v_dq_pu: [d.v_d[k], d.v_q[k]],
+            p_pu: d.p[k],
+            q_pu: d.q[k],
+            p_r_pu,
+            q_r_pu,
+            status,
+            ..Sample::default()
+        });
+    }
+    let mut summary = b.finish();
+    summary.first_limiting_s = trace.first_limiting_s;
+    summary.pole_slips = trace.pole_slips;
+    summary
 }
 
 /// The raw fit, before the floor rule.
@@ -263,23 +460,16 @@ pub struct RawFit {
 }
 
 fn analyse(
-    trace: &Trace,
+    d: &DqRecord,
+    ts_s: f64,
     t0: f64,
     t1: f64,
-    k0: usize,
-    k1: usize,
+    k0: u64,
     event: Option<String>,
     floor_pu: f64,
     tripped: bool,
 ) -> Segment {
-    let d = &trace.dq;
-    let k0 = k0.min(k1);
-    let channels: [&[f64]; 4] = [
-        &d.i_d[k0..k1],
-        &d.i_q[k0..k1],
-        &d.v_d[k0..k1],
-        &d.v_q[k0..k1],
-    ];
+    let channels: [&[f64]; 4] = [&d.i_d, &d.i_q, &d.v_d, &d.v_q];
     let base = Segment {
         t_start_s: t0,
         t_end_s: t1,
@@ -298,8 +488,8 @@ fn analyse(
         raw: None,
         error: None,
     };
-    let t_first = k0 as f64 * trace.ts_s;
-    let o = match estimate_oscillation(trace.ts_s, &channels, &OscillationOptions::default()) {
+    let t_first = k0 as f64 * ts_s;
+    let o = match estimate_oscillation(ts_s, &channels, &OscillationOptions::default()) {
         Ok(o) => o,
         Err(e) => {
             return Segment {
@@ -318,11 +508,11 @@ fn analyse(
     let detected = o.is_detected() && max_amplitude >= floor_pu;
     // Limiting in the second half of the fitted window.
     let (f0, f1) = (t_first + o.fit_start_s, t_first + o.fit_end_s);
-    let half = ticks_until(0.5 * (f0 + f1), trace.ts_s) as usize;
-    let end = (ticks_until(f1, trace.ts_s) as usize + 1).min(k1);
+    let half = ticks_until(0.5 * (f0 + f1), ts_s).saturating_sub(k0) as usize;
+    let end = (ticks_until(f1, ts_s).saturating_sub(k0) as usize + 1).min(d.len());
     let saturated = detected
         && d.limiting
-            .get(half.max(k0)..end)
+            .get(half..end)
             .is_some_and(|w| w.iter().any(|&l| l));
     let raw = RawFit {
         dominant_hz: o.dominant_hz,

@@ -279,3 +279,51 @@ fn pole_slips_count_the_passes_through_180_deg() {
     }
     assert_eq!(slips.count(), 2);
 }
+
+/// Runs `s`, pushing every sample into a [`SummaryBuilder`] as it comes and
+/// recording the in-memory trace too.
+fn streamed_and_recorded(s: &Scenario) -> (summary::Summary, Trace) {
+    let mut e = Engine::<f32>::new(s).unwrap();
+    let mut b = summary::SummaryBuilder::new(s, "f32");
+    let mut trace = Trace::new(s.ts_s(), 1, s.ticks());
+    e.run(|e| {
+        let x = e.sample();
+        b.push(&x);
+        trace.push(x);
+    })
+    .unwrap();
+    (b.finish(), trace)
+}
+
+#[test]
+fn streamed_summary_equals_the_summary_of_the_recorded_trace() {
+    // An unstable segment ending in a limit cycle, and a trip.
+    let unstable = scenario("sim-conv-ff-step");
+    let trip = edited(
+        "sim-imc-ff50",
+        "phase_jump_deg = 1.0",
+        "phase_jump_deg = 120.0",
+    );
+    for s in [unstable, trip] {
+        let (streamed, trace) = streamed_and_recorded(&s);
+        let recorded = summary::summarise(&s, &trace, "f32");
+        assert_eq!(streamed, recorded, "{}", s.name);
+        assert!(!streamed.segments.is_empty());
+    }
+}
+
+#[test]
+fn a_segment_longer_than_the_window_is_analysed_over_its_first_periods() {
+    let s = scenario("sim-imc-ff50");
+    let window_s = summary::MAX_SEGMENT_TICKS as f64 * s.ts_s();
+    let s = s.with_duration(window_s + 10.0).unwrap();
+    let (summary, _) = streamed_and_recorded(&s);
+    let last = summary.segments.last().unwrap();
+    assert!(last.t_end_s - last.t_start_s > window_s, "{last:?}");
+    let fit_end = last.fit_end_s.unwrap();
+    assert!(
+        fit_end <= last.t_start_s + window_s + s.ts_s(),
+        "fit to {fit_end} s, window {window_s} s: {last:?}"
+    );
+    assert_eq!(last.stable, Some(true), "{last:?}");
+}

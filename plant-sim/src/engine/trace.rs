@@ -35,7 +35,8 @@ impl DqRecord {
         self.i_d.is_empty()
     }
 
-    fn push(&mut self, s: &Sample) {
+    /// Appends the period `s`.
+    pub(crate) fn push(&mut self, s: &Sample) {
         self.i_d.push(s.i_dq_pu[0]);
         self.i_q.push(s.i_dq_pu[1]);
         self.v_d.push(s.v_dq_pu[0]);
@@ -111,7 +112,11 @@ impl Trace {
 
     /// Records the period `engine` has just run.
     pub fn record<T: Real>(&mut self, engine: &Engine<T>) {
-        let s = engine.sample();
+        self.push(engine.sample());
+    }
+
+    /// Records the next period, `s`.
+    pub fn push(&mut self, s: Sample) {
         self.dq.push(&s);
         match s.status {
             StatusCode::Fault(fault) if self.fault.is_none() => {
@@ -129,8 +134,8 @@ impl Trace {
         if self.ticks % self.decimate == 0 {
             self.samples.push(s);
         }
+        self.pole_slips = s.pole_slips;
         self.last = Some(s);
-        self.pole_slips = engine.pole_slips();
         self.ticks += 1;
     }
 

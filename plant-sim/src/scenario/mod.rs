@@ -33,9 +33,11 @@
 //! naming the file, the field and the reason. Nothing here panics.
 
 mod error;
+pub mod overrides;
 mod spec;
 
 pub use error::{ScenarioError, ScenarioErrorKind};
+pub use overrides::{Override, OverrideError};
 
 use crate::plant::{continuous_model, FilterParams, GridParams, SensorModel};
 use gfm_firmware::{Controller, Design, Feedforward, ParamError, Params, VaDesign};
@@ -223,17 +225,48 @@ pub struct Scenario {
 impl Scenario {
     /// Reads, resolves and validates a scenario file.
     pub fn load(path: impl AsRef<Path>) -> Result<Self, ScenarioError> {
+        Self::load_with(path, &[])
+    }
+
+    /// Reads a scenario file with `overrides` written into it (see
+    /// [`overrides`]), then resolves and validates it as [`load`](Self::load)
+    /// does.
+    pub fn load_with(
+        path: impl AsRef<Path>,
+        overrides: &[Override],
+    ) -> Result<Self, ScenarioError> {
         let path = path.as_ref();
         let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::io(path, &e))?;
-        Self::parse(&text, path)
+        Self::parse_with(&text, path, overrides)
     }
 
     /// Resolves and validates scenario text as if read from `path` (which
     /// names the scenario in errors and anchors relative file names).
     pub fn parse(text: &str, path: &Path) -> Result<Self, ScenarioError> {
+        Self::parse_with(text, path, &[])
+    }
+
+    /// [`parse`](Self::parse) with `overrides` written into the text first.
+    pub fn parse_with(
+        text: &str,
+        path: &Path,
+        overrides: &[Override],
+    ) -> Result<Self, ScenarioError> {
         let spec: ScenarioSpec =
             toml::from_str(text).map_err(|e| ScenarioError::syntax(path, &e))?;
-        resolve(spec, path)
+        if overrides.is_empty() {
+            return resolve(spec, path, &overrides::Applied::default());
+        }
+        let mut doc: toml::Table =
+            toml::from_str(text).map_err(|e| ScenarioError::syntax(path, &e))?;
+        let applied = overrides::apply(&mut doc, overrides)
+            .map_err(|(field, reason)| ScenarioError::invalid(path, field, reason))?;
+        let spec: ScenarioSpec = toml::Value::Table(doc).try_into().map_err(|e| {
+            let mut e = ScenarioError::syntax(path, &e);
+            e.reason = format!("with --set: {}", e.reason);
+            e
+        })?;
+        resolve(spec, path, &applied)
     }
 
     /// The same scenario with another run length: events must still fall
@@ -487,7 +520,11 @@ impl Namer<'_> {
 // Resolution and validation
 // ---------------------------------------------------------------------------
 
-fn resolve(spec: ScenarioSpec, path: &Path) -> Result<Scenario, ScenarioError> {
+fn resolve(
+    spec: ScenarioSpec,
+    path: &Path,
+    applied: &overrides::Applied,
+) -> Result<Scenario, ScenarioError> {
     let name = path
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
@@ -506,7 +543,12 @@ fn resolve(spec: ScenarioSpec, path: &Path) -> Result<Scenario, ScenarioError> {
     check_v_dc(v_dc_v, &design, &namer)?;
 
     // Grid.
-    let (grid_spec, grid_origin) = resolve_layers(spec.grid.0, path, "grid.file", 0)?;
+    let (mut grid_spec, grid_origin) = resolve_layers(spec.grid.0, path, "grid.file", 0)?;
+    for &(section, field) in &applied.cleared {
+        if section == "grid" {
+            grid_spec.clear(field);
+        }
+    }
     let gnamer = Namer {
         scenario: path,
         section: "grid",

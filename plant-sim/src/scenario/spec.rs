@@ -121,6 +121,21 @@ pub struct GridSpec {
 }
 
 impl GridSpec {
+    /// Unsets `field` if it is one of the impedance quantities (an override
+    /// gave it in the other unit).
+    pub fn clear(&mut self, field: &str) {
+        let f = match field {
+            "l_g_h" => &mut self.l_g_h,
+            "scr" => &mut self.scr,
+            "r_g_ohm" => &mut self.r_g_ohm,
+            "r_over_x" => &mut self.r_over_x,
+            "c_g_f" => &mut self.c_g_f,
+            "c_g_pu" => &mut self.c_g_pu,
+            _ => return,
+        };
+        *f = None;
+    }
+
     pub fn impedance(&self) -> ImpedanceSpec {
         ImpedanceSpec {
             l_g_h: self.l_g_h,

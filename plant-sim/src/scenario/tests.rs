@@ -544,3 +544,68 @@ fn an_asymmetrical_fault_resolves_to_peak_phase_voltages_and_angles() {
         }]
     );
 }
+
+fn sets(list: &[&str]) -> Vec<Override> {
+    list.iter().map(|s| Override::parse(s).unwrap()).collect()
+}
+
+#[test]
+fn an_override_may_give_a_grid_quantity_in_the_other_unit() {
+    let path = params_dir().join("scenarios/sim-imc-ff50.toml");
+    let base = Scenario::load(&path).unwrap();
+    // The grid file sets c_g_f and l_g_h; the overrides give C_g in pu and
+    // L_g as an SCR, and must land on the SI values those imply.
+    let z_base = base.design.bases.z_ohm;
+    let omega = base.design.bases.omega_rad_s;
+    let c_g_pu = base.grid.c_g_f * omega * z_base;
+    let scr = z_base / (omega * base.grid.l_g_h);
+    let s = Scenario::load_with(
+        &path,
+        &sets(&[&format!("grid.c_g_pu={c_g_pu}"), &format!("grid.scr={scr}")]),
+    )
+    .unwrap();
+    assert!((s.grid.c_g_f / base.grid.c_g_f - 1.0).abs() < 1e-12);
+    assert!((s.grid.l_g_h / base.grid.l_g_h - 1.0).abs() < 1e-12);
+    let half = Scenario::load_with(&path, &sets(&["grid.c_g_pu=0"])).unwrap();
+    assert_eq!(half.grid.c_g_f, 0.0);
+}
+
+#[test]
+fn overrides_are_validated_as_the_file_is_with_the_same_errors() {
+    let scratch = Scratch::new("overrides");
+    let with = |name: &str, extra: &str| {
+        scratch.write(
+            &format!("scenarios/{name}.toml"),
+            &GOOD.replace(
+                "grid = \"../grids/table-i-scr18.toml\"",
+                &format!("grid = {{ file = \"../grids/table-i-scr18.toml\" {extra} }}"),
+            ),
+        )
+    };
+    let plain = with("plain", "");
+    for (set, edit) in [
+        ("grid.r_g_ohm=-1", ", r_g_ohm = -1"),
+        ("converter.f_ff_hz=5000", ""),
+        ("operating_point.p_r_pu=7", ""),
+    ] {
+        let by_set = Scenario::load_with(&plain, &sets(&[set])).unwrap_err();
+        assert_eq!(by_set.kind, ScenarioErrorKind::Invalid, "{set}: {by_set}");
+        assert_eq!(
+            by_set.field.as_deref(),
+            Some(set.split('=').next().unwrap()),
+            "{set}: {by_set}"
+        );
+        if !edit.is_empty() {
+            let by_file = Scenario::load(with("edited", edit)).unwrap_err();
+            assert_eq!(
+                (&by_set.field, &by_set.reason, &by_set.kind),
+                (&by_file.field, &by_file.reason, &by_file.kind)
+            );
+        }
+    }
+    let moved = Scenario::load_with(&plain, &sets(&["events[0].t_s=99"])).unwrap_err();
+    assert_eq!(moved.field.as_deref(), Some("events[0].t_s"), "{moved}");
+    let unknown = Scenario::load_with(&plain, &sets(&["grid.no_such=1"])).unwrap_err();
+    assert_eq!(unknown.kind, ScenarioErrorKind::Syntax);
+    assert!(unknown.reason.contains("no_such"), "{unknown}");
+}
