@@ -16,7 +16,8 @@
 //!    feedforward, see [`crate::current_controller`]), is limited too, so
 //!    that the limit bounds the current for every `f_ff` (off, filtered,
 //!    unfiltered) and while the feedforward lags a sag. While limited, the
-//!    outer loops hold their frequency and back-EMF.
+//!    angle loop synchronises to the measured PCC voltage and the back-EMF
+//!    holds.
 //! 5. **Current loop** ([`crate::current_controller`]) with decoupling and
 //!    the feedforward `G_ff v` ([`crate::feedforward`]), limited to the
 //!    modulator's linear range `|e_r| <= V_dc / sqrt 3`.
@@ -131,7 +132,7 @@ pub struct ControllerState<T> {
     /// Current controller.
     pub pi: CurrentControllerState<T>,
     /// Whether the last tick limited the current reference (the outer
-    /// loops hold while it is set).
+    /// loops synchronise to the PCC voltage while it is set).
     pub current_limited: bool,
 }
 
@@ -361,10 +362,10 @@ impl<T: Real> Controller<T> {
         let i = park(clarke(&m.i_abc_a), rotor);
         let v = park(clarke(&m.v_abc_v), rotor);
 
-        // Outer loops. While the current is limited they hold (frequency
-        // and back-EMF frozen, see `power_loops`), so that a current-limited
-        // converter in a sag keeps its synchronism instead of winding its
-        // angle away.
+        // Outer loops. While the current is limited the angle loop
+        // synchronises to the measured PCC voltage and E holds (see
+        // `power_loops`): the converter neither winds its angle away nor
+        // stays where a phase jump left it.
         let inv_v_base = T::one() / v_base;
         let pq = self.power.tick(
             &mut self.state.power,
@@ -541,6 +542,68 @@ mod tests {
                 peak <= 1.1 * TABLE_I.i_ref_limit_pu,
                 "{ff:?}: |i| = {peak} pu in the sag"
             );
+        }
+    }
+
+    #[test]
+    fn limiting_ends_with_its_cause_and_the_references_are_met_again() {
+        for ff in FEEDFORWARDS {
+            for (depth, t_sag_s) in [(0.2, 0.15), (0.5, 0.5), (0.0, 0.15)] {
+                let mut b = running_bench(ff, VaDesign::Imc, (0.5, 0.3), 2.0);
+                peak_current_in_a_sag(&mut b, depth, t_sag_s, 0.02);
+                let mut last_limited = 0;
+                for k in 0..b.ticks(2.0) {
+                    if matches!(b.step().status, Status::Limiting { .. }) {
+                        last_limited = k;
+                    }
+                }
+                let what = (ff, depth, t_sag_s);
+                assert!(
+                    last_limited < b.ticks(0.5),
+                    "{what:?}: limiting {last_limited} ticks after"
+                );
+                let t = *b.ctrl.telemetry();
+                assert!(
+                    (t.p_pu - 0.5).abs() < 0.01 && (t.q_pu - 0.3).abs() < 0.01,
+                    "{what:?}: {t:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_phase_jump_at_full_power_is_ridden_through_in_synchronism() {
+        for va in [VaDesign::Imc, VaDesign::Conventional] {
+            for jump_deg in [-30.0f64, 30.0] {
+                let mut b =
+                    running_bench(Feedforward::LowPass { f_ff_hz: 50.0 }, va, (0.9, 0.0), 2.0);
+                let theta_g0 = b.theta_g_rad;
+                let theta_c0 = b.ctrl.state().power.theta_rad;
+                b.theta_g_rad += jump_deg.to_radians();
+                let mut limited = 0;
+                for _ in 0..b.ticks(2.0) {
+                    let out = b.step();
+                    assert!(
+                        !matches!(out.status, Status::Fault(_)),
+                        "{va:?} {jump_deg}: tripped"
+                    );
+                    limited += usize::from(matches!(out.status, Status::Limiting { .. }));
+                }
+                assert!(limited > 0, "{va:?} {jump_deg}: the jump did not limit");
+                // Same angle to the grid as before the jump: no pole slipped.
+                let d0 = theta_c0 - theta_g0;
+                let d1 = b.ctrl.state().power.theta_rad - (b.theta_g_rad - jump_deg.to_radians());
+                let slip = crate::real::wrap_angle(d1 - d0 - jump_deg.to_radians());
+                assert!(
+                    slip.abs() < 0.01,
+                    "{va:?} {jump_deg}: angle off by {slip} rad"
+                );
+                let t = *b.ctrl.telemetry();
+                assert!(
+                    (t.p_pu - 0.9).abs() < 0.018 && t.q_pu.abs() < 0.018,
+                    "{va:?} {jump_deg}: {t:?}"
+                );
+            }
         }
     }
 

@@ -8,8 +8,8 @@
 //! E     = E_0 + k_iq int (Q_r - Q) dt                              [pu]
 //! ```
 //!
-//! While the converter is current-limited the loops hold (see
-//! [`PowerLoopGains::tick`]). Integrators are forward-Euler at `T_s`; the frequency deviation
+//! While the converter is current-limited the angle loop synchronises to
+//! the measured PCC voltage and `E` holds (see [`PowerLoopGains::tick`]). Integrators are forward-Euler at `T_s`; the frequency deviation
 //! `omega - omega_0` is clamped to `+-2 pi f_dev_max`, and `E` to
 //! `[E_min, E_max]`, by clamping the integrators (no windup).
 //!
@@ -58,7 +58,14 @@ pub struct PowerLoopGains<T> {
     pub ts_s: T,
     /// Optional low-pass on P and Q (`None`: unfiltered).
     pub filter: Option<Section<T>>,
+    /// The virtual admittance at `omega_base`, `1 / (R_v + j X_v)` \[pu\]:
+    /// the power-angle curve the angle loop follows while current-limited.
+    pub y_v_pu: Complex<T>,
 }
+
+/// Below this PCC voltage \[pu\] its angle is no reference: while
+/// current-limited the angle loop then holds its frequency.
+pub const V_SYNC_MIN_PU: f64 = 0.1;
 
 impl<T: Real> PowerLoopGains<T> {
     /// Gains from the bandwidth rule above (all inputs validated).
@@ -74,7 +81,8 @@ impl<T: Real> PowerLoopGains<T> {
         f_filter_hz: T,
         ts_s: T,
     ) -> Self {
-        let k = e0_pu * l_v_pu / (r_v_pu * r_v_pu + l_v_pu * l_v_pu);
+        let z2 = r_v_pu * r_v_pu + l_v_pu * l_v_pu;
+        let k = e0_pu * l_v_pu / z2;
         let filter = if f_filter_hz > T::zero() {
             Some(Tustin::new(ts_s).section(FirstOrder::lag(T::lit(2.0) * T::PI() * f_filter_hz)))
         } else {
@@ -92,6 +100,7 @@ impl<T: Real> PowerLoopGains<T> {
             d_omega_max_rad_s,
             ts_s,
             filter,
+            y_v_pu: Complex::new(r_v_pu / z2, -l_v_pu / z2),
         }
     }
 }
@@ -131,15 +140,44 @@ impl<T: Real> PowerLoopGains<T> {
         (v.re * i.re + v.im * i.im, v.im * i.re - v.re * i.im)
     }
 
+    /// The active power the voltage source `E + j0` behind the virtual
+    /// impedance would deliver into a 1 pu voltage in the direction of the
+    /// measured `v` \[pu\]: `P_s = Re(u conj((E - u) y_v))`, `u = v/|v|`.
+    /// For an inductive `Z_v` and `u = e^{-j delta}`, `P_s = E sin(delta)/X_v`:
+    /// its slope at small `delta` is the `K` of the gain rule, so the angle
+    /// loop synchronising on it keeps its designed double pole at `-alpha`.
+    /// `None` below [`V_SYNC_MIN_PU`].
+    #[inline(always)]
+    pub fn synchronising_power(&self, v: Complex<T>, e_pu: T) -> Option<T> {
+        let v2 = v.norm_sqr();
+        let v_min = T::lit(V_SYNC_MIN_PU);
+        if v2 > v_min * v_min {
+            // v2 > 0.01, so the root is positive.
+            let u = v * (T::one() / v2.sqrt());
+            let i_s = (Complex::new(e_pu, T::zero()) - u) * self.y_v_pu;
+            Some(u.re * i_s.re + u.im * i_s.im)
+        } else {
+            None
+        }
+    }
+
     /// One step: uses `v`, `i` \[pu\] measured in the frame of the present
     /// angle, returns that angle with the new `omega` and `E`, and advances
     /// the angle to the next tick.
     ///
-    /// With `hold` (the converter is current-limited) the power errors are
-    /// taken as zero: `omega` and `E` stay at their integrators' values and
-    /// the integrators stop. A current-limited converter cannot deliver
-    /// `P_r`; without the hold the angle loop would read the shortfall as a
-    /// frequency error, run to its clamp and slip poles during a sag.
+    /// With `limited` (the converter is current-limited) the measured
+    /// powers say nothing about the angle: a current-limited converter
+    /// cannot deliver `P_r`, and on the limit circle `P` falls as the angle
+    /// grows, so a loop on `P_r - P` runs away and slips poles, and a loop
+    /// frozen at its last frequency stays wherever a phase jump left it.
+    /// Instead the angle loop, with its own gains and integrator, runs on
+    /// `P_r - P_s` with the [synchronising power](Self::synchronising_power)
+    /// `P_s` of the measured PCC-voltage direction: it keeps the power angle
+    /// the voltage source would have, follows phase jumps and frequency
+    /// changes of the grid, and brings the converter back to the angle at
+    /// which its VA current is below the limit, where limiting ends. `E`
+    /// holds (its integrator stops). With the PCC voltage below
+    /// [`V_SYNC_MIN_PU`] the frequency holds too.
     #[inline(always)]
     pub fn tick(
         &self,
@@ -148,7 +186,7 @@ impl<T: Real> PowerLoopGains<T> {
         q_r: T,
         v: Complex<T>,
         i: Complex<T>,
-        hold: bool,
+        limited: bool,
     ) -> PowerLoopOutput<T> {
         let (p_raw, q_raw) = Self::powers(v, i);
         let pq = match &self.filter {
@@ -156,8 +194,12 @@ impl<T: Real> PowerLoopGains<T> {
             None => Complex::new(p_raw, q_raw),
         };
         let (p, q) = (pq.re, pq.im);
-        let (e_p, e_q) = if hold {
-            (T::zero(), T::zero())
+        let e = clamp(self.e0_pu + st.e_int_pu, self.e_min_pu, self.e_max_pu);
+        let (e_p, e_q) = if limited {
+            match self.synchronising_power(v, e) {
+                Some(p_s) => (p_r - p_s, T::zero()),
+                None => (T::zero(), T::zero()),
+            }
         } else {
             (p_r - p, q_r - q)
         };
@@ -168,7 +210,6 @@ impl<T: Real> PowerLoopGains<T> {
             dw_max,
         );
         let omega = self.omega0_rad_s + d_omega;
-        let e = clamp(self.e0_pu + st.e_int_pu, self.e_min_pu, self.e_max_pu);
         let out = PowerLoopOutput {
             theta_rad: st.theta_rad,
             omega_rad_s: omega,
@@ -277,33 +318,66 @@ mod tests {
     }
 
     #[test]
-    fn hold_freezes_frequency_and_emf_while_current_limited() {
+    fn synchronising_power_is_the_voltage_source_behind_z_v_into_1_pu() {
+        let g = gains();
+        let z = Complex::new(0.15, 0.3);
+        for deg in [-120.0f64, -30.0, 0.0, 10.0, 45.0, 90.0, 170.0] {
+            let u = Complex::from_polar(1.0, -deg.to_radians());
+            // Any magnitude: only the direction counts.
+            let p = g.synchronising_power(u * 0.37, 1.1).unwrap();
+            let i = (Complex::new(1.1, 0.0) - u) / z;
+            let expected = (u * i.conj()).re;
+            assert!((p - expected).abs() < 1e-12, "{deg} deg: {p} vs {expected}");
+        }
+        assert_eq!(g.synchronising_power(Complex::new(0.05, 0.05), 1.0), None);
+    }
+
+    /// The angle `delta` between the controller frame and a stiff 1 pu grid
+    /// that jumps by `jump_deg` while the converter stays current-limited;
+    /// returns `delta` and the frequency deviation after `t_s`.
+    fn limited_after_a_jump(v_pu: f64, jump_deg: f64, t_s: f64) -> (f64, f64, f64) {
         let g = gains();
         let mut st = PowerLoopState::default();
-        for _ in 0..100 {
-            g.tick(
-                &mut st,
-                0.5,
-                0.3,
-                Complex::new(1.0, 0.0),
-                Complex::default(),
-                false,
-            );
+        let mut delta = 0.0;
+        let mut out = PowerLoopOutput::default();
+        let p_r = 0.9;
+        for n in 0..(t_s / g.ts_s) as usize {
+            if n == 1 {
+                delta -= jump_deg.to_radians();
+            }
+            let v = Complex::from_polar(v_pu, -delta);
+            out = g.tick(&mut st, p_r, 0.0, v, Complex::new(0.0, 0.0), true);
+            delta += (out.omega_rad_s - g.omega0_rad_s) * g.ts_s;
         }
-        let (w_int, e_int) = (st.omega_int_rad_s, st.e_int_pu);
-        for _ in 0..1000 {
-            // P = 0 while 0.5 pu is asked: without the hold omega would run.
-            let out = g.tick(
-                &mut st,
-                0.5,
-                0.3,
-                Complex::new(1.0, 0.0),
-                Complex::default(),
-                true,
+        (delta, out.omega_rad_s - g.omega0_rad_s, out.e_pu)
+    }
+
+    #[test]
+    fn while_limited_the_angle_loop_synchronises_to_the_pcc_voltage_and_e_holds() {
+        let g = gains();
+        for jump in [-60.0, -30.0, 30.0, 60.0] {
+            let (delta, d_omega, e) = limited_after_a_jump(0.5, jump, 2.0);
+            // Settled where the voltage source behind Z_v delivers P_r, at the
+            // grid's frequency, with E where it was.
+            let p_s = g
+                .synchronising_power(Complex::from_polar(1.0, -delta), e)
+                .unwrap();
+            assert!((p_s - 0.9).abs() < 1e-3, "{jump} deg: P_s = {p_s}");
+            assert!(
+                delta.abs() < core::f64::consts::FRAC_PI_2,
+                "{jump} deg: delta = {delta}"
             );
-            assert_eq!(out.omega_rad_s, g.omega0_rad_s + w_int);
-            assert_eq!(out.e_pu, g.e0_pu + e_int);
+            assert!(d_omega.abs() < 1e-2, "{jump} deg: {d_omega} rad/s off");
+            assert_eq!(e, g.e0_pu);
         }
-        assert_eq!((st.omega_int_rad_s, st.e_int_pu), (w_int, e_int));
+    }
+
+    #[test]
+    fn with_no_pcc_voltage_the_limited_loops_hold() {
+        let g = gains();
+        let (delta, d_omega, e) = limited_after_a_jump(0.05, 30.0, 0.5);
+        assert_eq!(d_omega, 0.0);
+        assert_eq!(e, g.e0_pu);
+        assert!((delta + 30f64.to_radians()).abs() < 1e-12);
     }
 }
