@@ -33,7 +33,7 @@ pub mod lockstep;
 #[path = "../pil-target/src/protocol.rs"]
 pub mod protocol;
 
-use gfm_firmware::{Feedforward, Measurements, Output, Status, VaDesign};
+use gfm_firmware::{Feedforward, Measurements, Output, ParamError, Params, Status, VaDesign};
 use protocol::{Config, HostBench, Machine, ParamSet, Record, Request};
 use std::fmt::Write as _;
 use std::io::Write as _;
@@ -231,7 +231,7 @@ impl Pil {
         if std::env::var_os("PIL_KEEP").is_some() {
             let configs = requests
                 .iter()
-                .filter(|r| matches!(r, Request::Configure(_)));
+                .filter(|r| matches!(r, Request::Configure(_) | Request::ConfigureLoaded));
             let what = configs
                 .map(|r| format!("{r:?}"))
                 .collect::<Vec<_>>()
@@ -363,13 +363,62 @@ pub enum Event {
     Timing(u32),
 }
 
+/// What the image's controller is built from.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Configuration {
+    /// A built-in set with its VA design, feedforward and delay compensation
+    /// (one `CONFIGURE`).
+    Builtin(Config),
+    /// Any parameter set, a user's own converter (`LOAD_PARAMS` records and
+    /// `CONFIGURE_LOADED`); the image runs `Params::<f32>::from_f64` of it.
+    User(Params<f64>),
+}
+
+impl From<Config> for Configuration {
+    fn from(c: Config) -> Self {
+        Configuration::Builtin(c)
+    }
+}
+
+impl Configuration {
+    /// The `f32` parameters both sides build their controller from.
+    pub fn params(&self) -> Params<f32> {
+        match self {
+            Configuration::Builtin(c) => c.params(),
+            Configuration::User(p) => Params::from_f64(p),
+        }
+    }
+
+    /// The set in `f64` (for the plant).
+    pub fn params_f64(&self) -> Params<f64> {
+        match self {
+            Configuration::Builtin(c) => {
+                let mut p = c.set.params();
+                p.va = c.va;
+                p.feedforward = c.feedforward.cast();
+                p.delay_compensation = c.delay_compensation;
+                p
+            }
+            Configuration::User(p) => *p,
+        }
+    }
+
+    /// The requests that build the controller.
+    pub fn requests(&self) -> Vec<Request> {
+        match self {
+            Configuration::Builtin(c) => vec![Request::Configure(*c)],
+            Configuration::User(p) => protocol::configure_params(&Params::from_f64(p)).to_vec(),
+        }
+    }
+}
+
 /// One row of a scenario table.
 #[derive(Clone, Debug)]
 pub struct Scenario {
     /// Name in reports.
     pub name: &'static str,
     /// Controller configuration.
-    pub config: Config,
+    pub config: Configuration,
     /// Initial `P_r` \[pu\].
     pub p_r_pu: f32,
     /// Initial `Q_r` \[pu\].
@@ -442,18 +491,18 @@ impl Recording {
 pub fn record(s: &Scenario, plant: &mut impl Plant) -> Recording {
     let mut m = Machine::new(HostBench);
     let mut rec = Recording::default();
-    let setup = [
-        Request::Info,
-        Request::Configure(s.config),
-        Request::SetPowerReferences {
-            p_r_pu: s.p_r_pu,
-            q_r_pu: s.q_r_pu,
-        },
-        Request::SetAngle {
-            theta_rad: plant.sync_angle_rad(),
-        },
-        Request::Enable,
-    ];
+    let setup = std::iter::once(Request::Info)
+        .chain(s.config.requests())
+        .chain([
+            Request::SetPowerReferences {
+                p_r_pu: s.p_r_pu,
+                q_r_pu: s.q_r_pu,
+            },
+            Request::SetAngle {
+                theta_rad: plant.sync_angle_rad(),
+            },
+            Request::Enable,
+        ]);
     for r in setup {
         rec.push(&mut m, r);
     }
@@ -616,10 +665,16 @@ impl SyntheticGrid {
     /// Dc-link voltage in units of the peak phase voltage.
     pub const V_DC_PU: f64 = 2.45;
 
-    /// The grid for a parameter set, at angle `theta0_rad`.
+    /// The grid for a built-in parameter set, at angle `theta0_rad`.
     pub fn new(set: ParamSet, theta0_rad: f64) -> Self {
-        let d = set.params().design().expect("built-in sets validate");
-        Self {
+        Self::for_params(&set.params(), theta0_rad).expect("built-in sets validate")
+    }
+
+    /// The grid for any parameter set (its filter, bases and sampling),
+    /// at angle `theta0_rad`; the set's validation error if it is refused.
+    pub fn for_params(params: &Params<f64>, theta0_rad: f64) -> Result<Self, ParamError> {
+        let d = params.design()?;
+        Ok(Self {
             v_peak_v: d.bases.v_peak_v,
             i_peak_a: d.bases.i_peak_a,
             v_dc_v: Self::V_DC_PU * d.bases.v_peak_v,
@@ -632,7 +687,7 @@ impl SyntheticGrid {
             i_abc_a: [0.0; 3],
             nan_next: false,
             noise: 0x2545_f491_4f6c_dd1d,
-        }
+        })
     }
 
     fn grid_voltage(&self) -> [f64; 3] {
@@ -1050,11 +1105,71 @@ mod tests {
     }
 
     #[test]
+    fn any_parameter_set_travels_word_for_word_and_builds_the_same_controller() {
+        use gfm_firmware::{Controller, TABLE_I, TABLE_II_5KW};
+        let mut user = TABLE_II_5KW;
+        user.s_base_va = 12e3;
+        user.f_pq_filter_hz = 20.0;
+        user.va = VaDesign::Conventional;
+        user.delay_compensation = true;
+        for (k, ff) in [
+            Feedforward::Off,
+            Feedforward::Unfiltered,
+            Feedforward::LowPass { f_ff_hz: 333.0 },
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            for base in [TABLE_I, TABLE_II_5KW, user] {
+                let p = Params::<f32>::from_f64(&Params {
+                    feedforward: ff.cast(),
+                    ..base
+                });
+                let w = protocol::params_words(&p);
+                assert_eq!(protocol::params_from_words(&w), Some(p), "case {k}");
+                let mut m = Machine::new(HostBench);
+                let requests = protocol::configure_params(&p);
+                for r in &requests {
+                    // Through the wire format, as the image sees them.
+                    let r = Request::decode(&r.encode()).expect("decodes");
+                    assert_eq!(m.handle(&r)[1], 0, "{r:?}");
+                }
+                let c = Controller::new(&p).unwrap();
+                assert_eq!(m.controller().map(|c| *c.design()), Some(*c.design()));
+            }
+        }
+        // Out of range, and words that are no parameter set.
+        let mut m = Machine::new(HostBench);
+        let bad = Request::LoadParams {
+            offset: protocol::PARAM_WORDS as u32,
+            words: [0; protocol::PARAM_WORDS_PER_RECORD],
+        };
+        assert_eq!(m.handle(&bad)[1], 1);
+        // Word 22 is the VA design: 9 is none.
+        let mut words = [0; protocol::PARAM_WORDS_PER_RECORD];
+        words[22 - 18] = 9;
+        let unknown_va = Request::LoadParams { offset: 18, words };
+        assert_eq!(m.handle(&unknown_va)[1], 0);
+        assert_eq!(
+            m.handle(&Request::ConfigureLoaded)[1],
+            protocol::BAD_PARAM_WORDS
+        );
+        // A refused field is reported as for `CONFIGURE`.
+        let mut p = Params::<f32>::from_f64(&TABLE_I);
+        p.l_f_pu = -1.0;
+        let replies: Vec<_> = protocol::configure_params(&p)
+            .iter()
+            .map(|r| m.handle(r)[1])
+            .collect();
+        assert_eq!(replies.last(), Some(&(1 + gfm_firmware::Param::LF as u32)));
+    }
+
+    #[test]
     fn synthetic_grid_regulates_to_the_power_reference_on_the_host() {
         for set in [ParamSet::TableI, ParamSet::TableII5kW] {
             let s = Scenario {
                 name: "settle",
-                config: config(set, VaDesign::Imc),
+                config: config(set, VaDesign::Imc).into(),
                 p_r_pu: 0.5,
                 q_r_pu: 0.0,
                 ticks: 20_000,

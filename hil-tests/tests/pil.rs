@@ -12,12 +12,12 @@
 //! Skipped (with a message) when QEMU or the thumbv7em target is missing,
 //! unless `CI` is set: then it fails.
 
-use gfm_firmware::{Feedforward, VaDesign};
+use gfm_firmware::{Feedforward, Params, ParamsBuilder, VaDesign};
 use hil_tests::pil::closed_loop::{self, ClosedLoop};
 use hil_tests::pil::protocol::{op, Config, HostBench, Machine, ParamSet, Record, Request};
 use hil_tests::pil::{
-    config, first_mismatch, record, Case, CostReport, Event, GridEvent, Pil, Recording, Scenario,
-    SyntheticGrid, Timing, CALIBRATION_LOOPS, REPEATS,
+    config, first_mismatch, record, Case, Configuration, CostReport, Event, GridEvent, Pil,
+    Recording, Scenario, SyntheticGrid, Timing, CALIBRATION_LOOPS, REPEATS,
 };
 use plant_sim::engine::summary::{Segment, Summary};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -77,7 +77,7 @@ fn bit_exact_rows() -> Vec<Scenario> {
         ] {
             rows.push(Scenario {
                 name: leak(format!("{set_name}, {va_name}")),
-                config: config(set, va),
+                config: config(set, va).into(),
                 p_r_pu: 0.5,
                 q_r_pu: 0.1,
                 ticks: BIT_EXACT_TICKS,
@@ -85,7 +85,35 @@ fn bit_exact_rows() -> Vec<Scenario> {
             });
         }
     }
+    rows.push(Scenario {
+        name: "user's converter (10 kW, 400 V, 20 kHz), IMC, delay compensation",
+        config: Configuration::User(user_params()),
+        p_r_pu: 0.5,
+        q_r_pu: 0.1,
+        ticks: BIT_EXACT_TICKS,
+        events: bit_exact_events(),
+    });
     rows
+}
+
+/// A converter that is neither Table I nor Table II, written down as a user
+/// would (ratings, the filter in SI, the loop bandwidths), to show the PIL
+/// runs any valid parameter set.
+fn user_params() -> Params<f64> {
+    ParamsBuilder::new(10e3, 400.0, 20e3)
+        .filter_si(8e-3, 0.9)
+        .virtual_admittance_pu(0.3, 0.03)
+        .current_loop_hz(1500.0)
+        .feedforward(Feedforward::LowPass { f_ff_hz: 300.0 })
+        .power_loop_hz(2.0)
+        .delay_compensation(true)
+        .build()
+        .expect("the user's set validates")
+}
+
+/// The synthetic grid for a scenario's parameter set.
+fn plant_of(s: &Scenario) -> SyntheticGrid {
+    SyntheticGrid::for_params(&s.config.params_f64(), 0.3).expect("the row's set validates")
 }
 
 /// Scenarios of `params/scenarios/` in the bit-exactness table: plant-sim's
@@ -174,7 +202,8 @@ fn cost_rows() -> Vec<(Scenario, Option<u32>)> {
                 config: Config {
                     delay_compensation,
                     ..config(set, va)
-                },
+                }
+                .into(),
                 p_r_pu: 0.5,
                 q_r_pu: 0.1,
                 ticks: COST_TICKS,
@@ -182,6 +211,17 @@ fn cost_rows() -> Vec<(Scenario, Option<u32>)> {
             };
             (scenario, budget)
         })
+        .chain(std::iter::once((
+            Scenario {
+                name: "user's converter (10 kW, 400 V, 20 kHz), IMC, delay compensation",
+                config: Configuration::User(user_params()),
+                p_r_pu: 0.5,
+                q_r_pu: 0.1,
+                ticks: COST_TICKS,
+                events: cost_events(),
+            },
+            Some(IMC_BUDGET_INSTRUCTIONS),
+        )))
         .collect()
 }
 
@@ -230,7 +270,7 @@ fn image_outputs_match_the_host_bit_for_bit() {
     let (mut names, mut recordings): (Vec<String>, Vec<Recording>) = bit_exact_rows()
         .iter()
         .map(|s| {
-            let rec = record(s, &mut SyntheticGrid::new(s.config.set, 0.3));
+            let rec = record(s, &mut plant_of(s));
             (format!("synthetic grid, {}", s.name), rec)
         })
         .unzip();
@@ -446,7 +486,7 @@ fn cost_reports() -> &'static [(CostReport, Option<u32>)] {
         let recordings: Vec<Recording> = rows
             .iter()
             .map(|(s, _)| {
-                let mut rec = record(s, &mut SyntheticGrid::new(s.config.set, 0.3));
+                let mut rec = record(s, &mut plant_of(s));
                 // Calibrate SysTick in the same session, before the run.
                 let calibration = CALIBRATION_LOOPS.map(|n| Request::Calibrate { n });
                 rec.requests.splice(0..0, calibration);
@@ -543,7 +583,7 @@ fn lock_step_gives_the_batch_replies_and_instruction_counts() {
     // A timed cost run (normal, limiting, fault, reset and enable), once
     // as a file and once tick by tick through the pipes.
     let (s, _) = &cost_rows()[2];
-    let rec = record(s, &mut SyntheticGrid::new(s.config.set, 0.3));
+    let rec = record(s, &mut plant_of(s));
     let batch = pil.run(&rec.requests).unwrap_or_else(|e| panic!("{e}"));
     let mut link = pil.lock_step().unwrap_or_else(|e| panic!("{e}"));
     let (mut piped, mut pending) = (Vec::new(), Vec::new());

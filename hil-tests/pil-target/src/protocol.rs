@@ -21,6 +21,12 @@
 //! | `TIMING` | repeats `R` | `R`, SysTick counts of `R` empty calls |
 //! | `TICK` | `i_abc`, `v_abc`, `v_dc` | duty\[3\], `e_d`, `e_q`, status, SysTick counts of `R` ticks |
 //! | `FP_PROBE` | op, `a`, `b`, `c`, FPSCR | result bits, FPSCR after (image only) |
+//! | `LOAD_PARAMS` | offset `k`, 6 words of [`params_words`] from `k` | 0, or 1 for a bad offset |
+//! | `CONFIGURE_LOADED` | | result (the loaded words as a [`Params`]) |
+//!
+//! A user's own parameter set travels as [`PARAM_RECORDS`] `LOAD_PARAMS`
+//! and one `CONFIGURE_LOADED` ([`configure_params`]); the built-in sets as
+//! one `CONFIGURE`.
 //!
 //! A result is 0 for success, `1 + Param as u32` for a refused parameter and
 //! [`NOT_CONFIGURED`] before the first successful `CONFIGURE`. Without
@@ -50,6 +56,17 @@ pub const MAX_REPEATS: u32 = 192;
 pub const NO_TIMING: u32 = u32::MAX;
 /// Result of a command that needs a controller before `CONFIGURE`.
 pub const NOT_CONFIGURED: u32 = 0xFFFF;
+/// Result of `CONFIGURE_LOADED` when the loaded words are no parameter set
+/// (an unknown VA design or feedforward code).
+pub const BAD_PARAM_WORDS: u32 = 0xFFFE;
+/// Words of a parameter set on the wire ([`params_words`]), with room to
+/// grow; a multiple of [`PARAM_WORDS_PER_RECORD`].
+pub const PARAM_WORDS: usize = 30;
+/// Words per `LOAD_PARAMS` record.
+pub const PARAM_WORDS_PER_RECORD: usize = WORDS - 2;
+/// `LOAD_PARAMS` records of one parameter set.
+pub const PARAM_RECORDS: usize = PARAM_WORDS / PARAM_WORDS_PER_RECORD;
+const _: () = assert!(PARAM_RECORDS * PARAM_WORDS_PER_RECORD == PARAM_WORDS);
 
 /// Operation codes (word 0).
 pub mod op {
@@ -67,6 +84,8 @@ pub mod op {
     pub const TIMING: u32 = 10;
     pub const TICK: u32 = 11;
     pub const FP_PROBE: u32 = 12;
+    pub const LOAD_PARAMS: u32 = 13;
+    pub const CONFIGURE_LOADED: u32 = 14;
     /// Reply to a request the image could not decode: `[ERROR, request op]`.
     pub const ERROR: u32 = 0xFFFF_FFFF;
 }
@@ -161,6 +180,120 @@ fn ff_from_code(kind: u32, bits: u32) -> Option<Feedforward<f32>> {
         2 => Some(Feedforward::Unfiltered),
         _ => None,
     }
+}
+
+/// A parameter set as words, every field in declaration order (floats as
+/// raw bits; the feedforward as kind and `f_ff`, the VA design as its code),
+/// zero-padded to [`PARAM_WORDS`].
+pub fn params_words(p: &Params<f32>) -> [u32; PARAM_WORDS] {
+    // Destructured without `..`: a new field of `Params` does not compile
+    // here until it travels too.
+    let Params {
+        s_base_va,
+        v_base_ll_rms_v,
+        f_base_hz,
+        l_f_pu,
+        r_f_pu,
+        f_s_hz,
+        l_v_pu,
+        r_v_pu,
+        f_ireg_hz,
+        feedforward,
+        f_pqreg_hz,
+        f_pq_filter_hz,
+        va,
+        i_ref_limit_pu,
+        i_trip_pu,
+        e0_pu,
+        e_min_pu,
+        e_max_pu,
+        f_dev_max_hz,
+        v_meas_max_pu,
+        v_dc_min_pu,
+        v_dc_max_pu,
+        delay_compensation,
+    } = *p;
+    let [ff_kind, ff_hz] = ff_code(feedforward);
+    let head = [
+        s_base_va,
+        v_base_ll_rms_v,
+        f_base_hz,
+        l_f_pu,
+        r_f_pu,
+        f_s_hz,
+        l_v_pu,
+        r_v_pu,
+        f_ireg_hz,
+        f_pqreg_hz,
+        f_pq_filter_hz,
+        i_ref_limit_pu,
+        i_trip_pu,
+        e0_pu,
+        e_min_pu,
+        e_max_pu,
+        f_dev_max_hz,
+        v_meas_max_pu,
+        v_dc_min_pu,
+        v_dc_max_pu,
+    ]
+    .map(f32::to_bits);
+    let tail = [ff_kind, ff_hz, va_code(va), u32::from(delay_compensation)];
+    let mut w = [0; PARAM_WORDS];
+    for (dst, src) in w.iter_mut().zip(head.iter().chain(&tail)) {
+        *dst = *src;
+    }
+    w
+}
+
+/// Inverse of [`params_words`]; `None` for an unknown VA design or
+/// feedforward code.
+pub fn params_from_words(w: &[u32; PARAM_WORDS]) -> Option<Params<f32>> {
+    let f = |k: usize| f32::from_bits(w[k]);
+    Some(Params {
+        s_base_va: f(0),
+        v_base_ll_rms_v: f(1),
+        f_base_hz: f(2),
+        l_f_pu: f(3),
+        r_f_pu: f(4),
+        f_s_hz: f(5),
+        l_v_pu: f(6),
+        r_v_pu: f(7),
+        f_ireg_hz: f(8),
+        f_pqreg_hz: f(9),
+        f_pq_filter_hz: f(10),
+        i_ref_limit_pu: f(11),
+        i_trip_pu: f(12),
+        e0_pu: f(13),
+        e_min_pu: f(14),
+        e_max_pu: f(15),
+        f_dev_max_hz: f(16),
+        v_meas_max_pu: f(17),
+        v_dc_min_pu: f(18),
+        v_dc_max_pu: f(19),
+        feedforward: ff_from_code(w[20], w[21])?,
+        va: va_from_code(w[22])?,
+        delay_compensation: w[23] != 0,
+    })
+}
+
+/// The requests that build a controller from any parameter set: the
+/// `LOAD_PARAMS` records, then `CONFIGURE_LOADED`.
+pub fn configure_params(p: &Params<f32>) -> [Request; PARAM_RECORDS + 1] {
+    let w = params_words(p);
+    let mut out = [Request::ConfigureLoaded; PARAM_RECORDS + 1];
+    for (k, (r, chunk)) in out
+        .iter_mut()
+        .zip(w.chunks(PARAM_WORDS_PER_RECORD))
+        .enumerate()
+    {
+        let mut words = [0; PARAM_WORDS_PER_RECORD];
+        words[..chunk.len()].copy_from_slice(chunk);
+        *r = Request::LoadParams {
+            offset: (k * PARAM_WORDS_PER_RECORD) as u32,
+            words,
+        };
+    }
+    out
 }
 
 /// The result word of a fallible command.
@@ -293,6 +426,15 @@ pub enum Request {
         /// FPSCR for an FPU instruction (bit 24 FZ, bit 25 DN).
         fpscr: u32,
     },
+    /// Words `offset ..` of a parameter set ([`params_words`]).
+    LoadParams {
+        /// First word.
+        offset: u32,
+        /// The words.
+        words: [u32; PARAM_WORDS_PER_RECORD],
+    },
+    /// Build the controller (disabled) from the loaded parameter words.
+    ConfigureLoaded,
 }
 
 impl Request {
@@ -331,6 +473,14 @@ impl Request {
                 op::FP_PROBE,
                 &mut [*op, a.to_bits(), b.to_bits(), c.to_bits(), *fpscr],
             ),
+            Request::LoadParams { offset, words } => {
+                let mut args = [0; WORDS - 1];
+                args[0] = *offset;
+                args[1..].copy_from_slice(words);
+                r[1..].copy_from_slice(&args);
+                (op::LOAD_PARAMS, &mut [])
+            }
+            Request::ConfigureLoaded => (op::CONFIGURE_LOADED, &mut []),
         };
         r[0] = code;
         r[1..=args.len()].copy_from_slice(args);
@@ -373,6 +523,15 @@ impl Request {
                 c: f(4),
                 fpscr: w(5),
             },
+            op::LOAD_PARAMS => {
+                let mut words = [0; PARAM_WORDS_PER_RECORD];
+                words.copy_from_slice(&r[2..]);
+                Request::LoadParams {
+                    offset: w(1),
+                    words,
+                }
+            }
+            op::CONFIGURE_LOADED => Request::ConfigureLoaded,
             _ => return None,
         })
     }
@@ -490,6 +649,7 @@ fn real_op<T: gfm_firmware::Real>(op: u32, a: T, b: T) -> T {
 pub struct Machine<B> {
     bench: B,
     controller: Option<Controller<f32>>,
+    loaded: [u32; PARAM_WORDS],
     repeats: u32,
     ticks: u32,
 }
@@ -523,6 +683,7 @@ impl<B: Bench> Machine<B> {
         Self {
             bench,
             controller: None,
+            loaded: [0; PARAM_WORDS],
             repeats: 0,
             ticks: 0,
         }
@@ -546,12 +707,27 @@ impl<B: Bench> Machine<B> {
                 let n = n.max(1);
                 reply(op::CALIBRATE, &[n, self.bench.calibrate(n)])
             }
-            Request::Configure(config) => {
-                let r = Controller::new(&config.params()).map(|c| self.controller = Some(c));
-                if r.is_err() {
-                    self.controller = None;
-                }
-                reply(op::CONFIGURE, &[result_code(r)])
+            Request::Configure(config) => reply(op::CONFIGURE, &[self.configure(&config.params())]),
+            Request::LoadParams { offset, words } => {
+                let k = offset as usize;
+                let ok = match self.loaded.get_mut(k..k + PARAM_WORDS_PER_RECORD) {
+                    Some(dst) => {
+                        dst.copy_from_slice(&words);
+                        true
+                    }
+                    None => false,
+                };
+                reply(op::LOAD_PARAMS, &[u32::from(!ok)])
+            }
+            Request::ConfigureLoaded => {
+                let r = match params_from_words(&self.loaded) {
+                    Some(p) => self.configure(&p),
+                    None => {
+                        self.controller = None;
+                        BAD_PARAM_WORDS
+                    }
+                };
+                reply(op::CONFIGURE_LOADED, &[r])
             }
             Request::SetPowerReferences { p_r_pu, q_r_pu } => self
                 .fallible(op::SET_POWER_REFERENCES, |c| {
@@ -590,6 +766,15 @@ impl<B: Bench> Machine<B> {
                 reply(op::FP_PROBE, &[r.to_bits(), after])
             }
         }
+    }
+
+    /// Builds the controller from `p`; the result word.
+    fn configure(&mut self, p: &Params<f32>) -> u32 {
+        let r = Controller::new(p).map(|c| self.controller = Some(c));
+        if r.is_err() {
+            self.controller = None;
+        }
+        result_code(r)
     }
 
     fn fallible(
