@@ -1,0 +1,285 @@
+//! The hand-over between the main loop (or a communication task) and the
+//! control ISR, which owns the `Controller`.
+//!
+//! The controller is never touched outside the ISR: the main loop *posts*
+//! [`Command`]s into a [`Mailbox`] and reads a [`Snapshot`] back; the ISR,
+//! at the start of each period, *applies* at most one queued command, ticks,
+//! and *publishes* the snapshot. On the MCU the mailbox sits in a
+//! `critical_section::Mutex<RefCell<Mailbox>>`: every access is a few
+//! stores under a short critical section, so neither side waits on the
+//! other for longer than a copy.
+//!
+//! - Commands keep their order (a `Reset` then `Enable` restarts; an
+//!   `Enable` then `Disable` stops).
+//! - One command per period bounds the ISR: the worst case is a tick plus
+//!   the dearest command, `set_feedforward` (see `docs/embedding.md` for
+//!   the instruction counts).
+//! - A full queue refuses the command ([`Mailbox::post`] returns it): the
+//!   main loop retries later; nothing is dropped silently.
+//! - A refused reference or feedforward comes back in the snapshot with the
+//!   firmware's `ParamError` (which names the field).
+
+use gfm_firmware::{Controller, Fault, Feedforward, Output, ParamError, Status};
+
+/// What the main loop may ask of the controller.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Command {
+    /// `Controller::set_angle` (from a PLL, before enabling) \[rad\].
+    SetAngle(f32),
+    /// `Controller::set_power_references` `(P_r, Q_r)` \[pu\].
+    SetPowerReferences(f32, f32),
+    /// `Controller::set_feedforward`.
+    SetFeedforward(Feedforward<f32>),
+    /// `Controller::enable`.
+    Enable,
+    /// `Controller::disable`.
+    Disable,
+    /// `Controller::reset` (clears a latched fault; disabled afterwards).
+    Reset,
+}
+
+/// Queue length of a [`Mailbox`].
+pub const QUEUE: usize = 8;
+
+/// What the ISR reports to the main loop after each tick.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Snapshot {
+    /// Ticks run (wraps).
+    pub ticks: u32,
+    /// Commands applied (wraps).
+    pub applied: u32,
+    /// The last tick's status.
+    pub status: Status,
+    /// Whether the gates switch.
+    pub gates_enabled: bool,
+    /// The latched fault, if any.
+    pub fault: Option<Fault>,
+    /// Measured active and reactive power \[pu\].
+    pub p_q_pu: (f32, f32),
+    /// The last refused command and why (cleared by [`Mailbox::take_refusal`]).
+    pub refused: Option<(Command, ParamError)>,
+}
+
+/// The queue of commands and the last snapshot.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Mailbox {
+    queue: [Option<Command>; QUEUE],
+    head: usize,
+    len: usize,
+    snapshot: Snapshot,
+}
+
+impl Default for Mailbox {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Mailbox {
+    /// Empty, with a disabled snapshot (`const`: it can be a `static`).
+    pub const fn new() -> Self {
+        Self {
+            queue: [None; QUEUE],
+            head: 0,
+            len: 0,
+            snapshot: Snapshot {
+                ticks: 0,
+                applied: 0,
+                status: Status::Disabled,
+                gates_enabled: false,
+                fault: None,
+                p_q_pu: (0.0, 0.0),
+                refused: None,
+            },
+        }
+    }
+
+    /// Main loop: queues `c`; a full queue gives it back.
+    pub fn post(&mut self, c: Command) -> Result<(), Command> {
+        if self.len == QUEUE {
+            return Err(c);
+        }
+        let slot = (self.head + self.len) % QUEUE;
+        if let Some(s) = self.queue.get_mut(slot) {
+            *s = Some(c);
+            self.len += 1;
+            Ok(())
+        } else {
+            Err(c)
+        }
+    }
+
+    /// Commands waiting.
+    pub fn pending(&self) -> usize {
+        self.len
+    }
+
+    /// ISR: the oldest command, removed from the queue.
+    fn next(&mut self) -> Option<Command> {
+        if self.len == 0 {
+            return None;
+        }
+        let c = self.queue.get_mut(self.head).and_then(Option::take);
+        self.head = (self.head + 1) % QUEUE;
+        self.len -= 1;
+        c
+    }
+
+    /// ISR, before the tick: applies the oldest queued command (at most one)
+    /// to the controller; a refusal is kept for the snapshot. Returns the
+    /// command applied.
+    pub fn apply_next(&mut self, controller: &mut Controller<f32>) -> Option<Command> {
+        let c = self.next()?;
+        let result = match c {
+            Command::SetAngle(theta) => {
+                controller.set_angle(theta);
+                Ok(())
+            }
+            Command::SetPowerReferences(p, q) => controller.set_power_references(p, q),
+            Command::SetFeedforward(ff) => controller.set_feedforward(ff),
+            Command::Enable => {
+                controller.enable();
+                Ok(())
+            }
+            Command::Disable => {
+                controller.disable();
+                Ok(())
+            }
+            Command::Reset => {
+                controller.reset();
+                Ok(())
+            }
+        };
+        if let Err(e) = result {
+            self.snapshot.refused = Some((c, e));
+        }
+        self.snapshot.applied = self.snapshot.applied.wrapping_add(1);
+        Some(c)
+    }
+
+    /// ISR, after the tick: the snapshot the main loop reads.
+    pub fn publish(&mut self, out: &Output<f32>, controller: &Controller<f32>) {
+        let t = controller.telemetry();
+        let s = &mut self.snapshot;
+        s.ticks = s.ticks.wrapping_add(1);
+        s.status = out.status;
+        s.gates_enabled = out.gates_enabled;
+        s.fault = controller.fault();
+        s.p_q_pu = (t.p_pu, t.q_pu);
+    }
+
+    /// Main loop: the last snapshot.
+    pub fn snapshot(&self) -> Snapshot {
+        self.snapshot
+    }
+
+    /// Main loop: the last refused command, cleared.
+    pub fn take_refusal(&mut self) -> Option<(Command, ParamError)> {
+        self.snapshot.refused.take()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use gfm_firmware::{Measurements, Param, Params, TABLE_II_5KW};
+
+    fn controller() -> Controller<f32> {
+        Controller::new(&Params::from_f64(&TABLE_II_5KW)).unwrap()
+    }
+
+    fn grid() -> Measurements<f32> {
+        Measurements {
+            i_abc_a: [0.0; 3],
+            v_abc_v: [81.6, -40.8, -40.8],
+            v_dc_v: 200.0,
+        }
+    }
+
+    /// One ISR: apply, tick, publish.
+    fn isr(mb: &mut Mailbox, c: &mut Controller<f32>) -> Output<f32> {
+        mb.apply_next(c);
+        let out = c.tick(&grid());
+        mb.publish(&out, c);
+        out
+    }
+
+    #[test]
+    fn commands_keep_their_order_one_per_tick() {
+        let mut mb = Mailbox::new();
+        let mut c = controller();
+        mb.post(Command::SetPowerReferences(0.5, 0.1)).unwrap();
+        mb.post(Command::Enable).unwrap();
+        mb.post(Command::Disable).unwrap();
+        assert_eq!(mb.pending(), 3);
+        assert_eq!(isr(&mut mb, &mut c).status, Status::Disabled);
+        assert_eq!(c.power_references(), (0.5, 0.1));
+        assert!(isr(&mut mb, &mut c).gates_enabled);
+        assert!(!isr(&mut mb, &mut c).gates_enabled);
+        assert_eq!(mb.pending(), 0);
+        let s = mb.snapshot();
+        assert_eq!((s.ticks, s.applied, s.status), (3, 3, Status::Disabled));
+    }
+
+    #[test]
+    fn a_full_queue_gives_the_command_back_and_wraps_around() {
+        let mut mb = Mailbox::new();
+        let mut c = controller();
+        for k in 0..QUEUE {
+            mb.post(Command::SetAngle(k as f32 * 0.1)).unwrap();
+        }
+        assert_eq!(mb.post(Command::Enable), Err(Command::Enable));
+        // Drain half, refill: the ring wraps and keeps the order.
+        for _ in 0..QUEUE / 2 {
+            isr(&mut mb, &mut c);
+        }
+        mb.post(Command::Reset).unwrap();
+        mb.post(Command::Enable).unwrap();
+        let mut order = std::vec::Vec::new();
+        while let Some(cmd) = mb.apply_next(&mut c) {
+            order.push(cmd);
+        }
+        assert_eq!(order.len(), QUEUE / 2 + 2);
+        assert_eq!(&order[QUEUE / 2..], &[Command::Reset, Command::Enable]);
+        assert_eq!(order[0], Command::SetAngle((QUEUE / 2) as f32 * 0.1));
+    }
+
+    #[test]
+    fn a_refused_reference_comes_back_named_and_changes_nothing() {
+        let mut mb = Mailbox::new();
+        let mut c = controller();
+        mb.post(Command::SetPowerReferences(0.2, 0.0)).unwrap();
+        mb.post(Command::SetPowerReferences(3.0, 0.0)).unwrap();
+        mb.post(Command::SetFeedforward(Feedforward::LowPass {
+            f_ff_hz: 30e3,
+        }))
+        .unwrap();
+        isr(&mut mb, &mut c);
+        isr(&mut mb, &mut c);
+        let (cmd, e) = mb.take_refusal().expect("refused");
+        assert_eq!(cmd, Command::SetPowerReferences(3.0, 0.0));
+        assert_eq!(e.param, Param::PRef);
+        assert_eq!(c.power_references(), (0.2, 0.0));
+        isr(&mut mb, &mut c);
+        assert_eq!(mb.take_refusal().map(|(_, e)| e.param), Some(Param::FFf));
+        assert_eq!(mb.take_refusal(), None);
+    }
+
+    #[test]
+    fn a_fault_shows_in_the_snapshot_until_reset_and_enable() {
+        let mut mb = Mailbox::new();
+        let mut c = controller();
+        mb.post(Command::Enable).unwrap();
+        isr(&mut mb, &mut c);
+        let mut bad = grid();
+        bad.v_dc_v = f32::NAN;
+        let out = c.tick(&bad);
+        mb.publish(&out, &c);
+        assert_eq!(mb.snapshot().fault, Some(Fault::NonFiniteMeasurement));
+        mb.post(Command::Reset).unwrap();
+        mb.post(Command::Enable).unwrap();
+        isr(&mut mb, &mut c);
+        assert_eq!(mb.snapshot().fault, None);
+        assert!(isr(&mut mb, &mut c).gates_enabled);
+    }
+}
