@@ -32,7 +32,7 @@ impl AdcChannel {
     /// // A current sensor of 40 mV/A biased at 1.65 V, 12-bit ADC at 3.3 V.
     /// let ch = AdcChannel::from_front_end(1.0 / 0.040, 1.65, 3.3, 12);
     /// // Mid-scale is 2047.5 counts: 2048 reads half a count, 0.01 A.
-/// assert!((ch.convert(2048) - 0.0101).abs() < 1e-4);
+    /// assert!((ch.convert(2048) - 0.0101).abs() < 1e-4);
     /// assert!(ch.convert(4095).is_nan()); // on the rail: out of range
     /// ```
     pub fn from_front_end(si_per_v: f32, offset_v: f32, v_ref_v: f32, bits: u32) -> Self {

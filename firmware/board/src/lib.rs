@@ -21,5 +21,5 @@ pub mod mailbox;
 pub mod pwm;
 
 pub use adc::{AdcChannel, AdcSample, AdcScaling};
-pub use mailbox::{Command, Mailbox, Snapshot};
+pub use mailbox::{apply, Command, Mailbox, Snapshot};
 pub use pwm::{CentreAlignedPwm, PwmError};

@@ -3,11 +3,11 @@
 //!
 //! The controller is never touched outside the ISR: the main loop *posts*
 //! [`Command`]s into a [`Mailbox`] and reads a [`Snapshot`] back; the ISR,
-//! at the start of each period, *applies* at most one queued command, ticks,
+//! each period, *takes* at most one queued command, [`apply`]s it, ticks,
 //! and *publishes* the snapshot. On the MCU the mailbox sits in a
-//! `critical_section::Mutex<RefCell<Mailbox>>`: every access is a few
-//! stores under a short critical section, so neither side waits on the
-//! other for longer than a copy.
+//! `critical_section::Mutex<RefCell<Mailbox>>`: `post`, `take_next`,
+//! `publish` and `snapshot` are a few stores under a short critical
+//! section; the command itself and the tick run outside it.
 //!
 //! - Commands keep their order (a `Reset` then `Enable` restarts; an
 //!   `Enable` then `Disable` stops).
@@ -40,6 +40,30 @@ pub enum Command {
 
 /// Queue length of a [`Mailbox`].
 pub const QUEUE: usize = 8;
+
+/// ISR, outside the critical section: carries out `c` on the controller.
+pub fn apply(c: Command, controller: &mut Controller<f32>) -> Result<(), ParamError> {
+    match c {
+        Command::SetAngle(theta) => {
+            controller.set_angle(theta);
+            Ok(())
+        }
+        Command::SetPowerReferences(p, q) => controller.set_power_references(p, q),
+        Command::SetFeedforward(ff) => controller.set_feedforward(ff),
+        Command::Enable => {
+            controller.enable();
+            Ok(())
+        }
+        Command::Disable => {
+            controller.disable();
+            Ok(())
+        }
+        Command::Reset => {
+            controller.reset();
+            Ok(())
+        }
+    }
+}
 
 /// What the ISR reports to the main loop after each tick.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -115,7 +139,7 @@ impl Mailbox {
     }
 
     /// ISR: the oldest command, removed from the queue.
-    fn next(&mut self) -> Option<Command> {
+    pub fn take_next(&mut self) -> Option<Command> {
         if self.len == 0 {
             return None;
         }
@@ -125,42 +149,22 @@ impl Mailbox {
         c
     }
 
-    /// ISR, before the tick: applies the oldest queued command (at most one)
-    /// to the controller; a refusal is kept for the snapshot. Returns the
-    /// command applied.
-    pub fn apply_next(&mut self, controller: &mut Controller<f32>) -> Option<Command> {
-        let c = self.next()?;
-        let result = match c {
-            Command::SetAngle(theta) => {
-                controller.set_angle(theta);
-                Ok(())
-            }
-            Command::SetPowerReferences(p, q) => controller.set_power_references(p, q),
-            Command::SetFeedforward(ff) => controller.set_feedforward(ff),
-            Command::Enable => {
-                controller.enable();
-                Ok(())
-            }
-            Command::Disable => {
-                controller.disable();
-                Ok(())
-            }
-            Command::Reset => {
-                controller.reset();
-                Ok(())
-            }
-        };
-        if let Err(e) = result {
-            self.snapshot.refused = Some((c, e));
-        }
-        self.snapshot.applied = self.snapshot.applied.wrapping_add(1);
-        Some(c)
-    }
-
-    /// ISR, after the tick: the snapshot the main loop reads.
-    pub fn publish(&mut self, out: &Output<f32>, controller: &Controller<f32>) {
+    /// ISR, after the tick: the snapshot the main loop reads, with the
+    /// command applied this period and its result.
+    pub fn publish(
+        &mut self,
+        applied: Option<(Command, Result<(), ParamError>)>,
+        out: &Output<f32>,
+        controller: &Controller<f32>,
+    ) {
         let t = controller.telemetry();
         let s = &mut self.snapshot;
+        if let Some((c, r)) = applied {
+            s.applied = s.applied.wrapping_add(1);
+            if let Err(e) = r {
+                s.refused = Some((c, e));
+            }
+        }
         s.ticks = s.ticks.wrapping_add(1);
         s.status = out.status;
         s.gates_enabled = out.gates_enabled;
@@ -196,11 +200,11 @@ mod tests {
         }
     }
 
-    /// One ISR: apply, tick, publish.
+    /// One ISR: take, apply, tick, publish.
     fn isr(mb: &mut Mailbox, c: &mut Controller<f32>) -> Output<f32> {
-        mb.apply_next(c);
+        let applied = mb.take_next().map(|cmd| (cmd, apply(cmd, c)));
         let out = c.tick(&grid());
-        mb.publish(&out, c);
+        mb.publish(applied, &out, c);
         out
     }
 
@@ -236,7 +240,7 @@ mod tests {
         mb.post(Command::Reset).unwrap();
         mb.post(Command::Enable).unwrap();
         let mut order = std::vec::Vec::new();
-        while let Some(cmd) = mb.apply_next(&mut c) {
+        while let Some(cmd) = mb.take_next() {
             order.push(cmd);
         }
         assert_eq!(order.len(), QUEUE / 2 + 2);
@@ -274,7 +278,7 @@ mod tests {
         let mut bad = grid();
         bad.v_dc_v = f32::NAN;
         let out = c.tick(&bad);
-        mb.publish(&out, &c);
+        mb.publish(None, &out, &c);
         assert_eq!(mb.snapshot().fault, Some(Fault::NonFiniteMeasurement));
         mb.post(Command::Reset).unwrap();
         mb.post(Command::Enable).unwrap();

@@ -1,12 +1,15 @@
 //! Duties to the compare values of a centre-aligned (up-down) PWM timer.
 //!
 //! The counter runs `0 -> ARR -> 0` once per switching period, so
-//! `ARR = f_timer / (2 f_pwm)`. In PWM mode 1 a channel's output is active
-//! while `CNT < CCR`: the duty is `CCR / ARR`, centred on the counter's
-//! valley (`CNT = 0`), where the ADC samples (the current's period average).
-//! With compare preload on, a value written in the control ISR takes
-//! effect at the next update event, the start of the next period: see
-//! `docs/embedding.md` for the `1.5 T_s` this makes.
+//! `ARR = f_timer / (2 f_pwm)`. In PWM mode 2 a channel's output (the upper
+//! switch) is active while `CNT > CCR`: the duty is `(ARR - CCR) / ARR`,
+//! the pulse centred on the counter's peak. The ADC samples at the valley
+//! (`CNT = 0`, the update event): the middle of the lower switches' on
+//! time (where low-side shunts can measure) and the instant the ripple
+//! current crosses its period average. With compare preload on, a value
+//! written in the control ISR takes effect at the next update event, the
+//! start of the next period: see `docs/embedding.md` for the `1.5 T_s`
+//! this makes.
 
 use gfm_firmware::Output;
 
@@ -48,7 +51,7 @@ impl CentreAlignedPwm {
     /// // STM32F407 TIM1 at 168 MHz, 20 kHz: ARR = 4200.
     /// let pwm = CentreAlignedPwm::from_clock(168_000_000, 20_000).unwrap();
     /// assert_eq!(pwm.arr(), 4200);
-    /// assert_eq!(pwm.compare(0.25), 1050);
+    /// assert_eq!(pwm.compare(0.25), 3150); // PWM mode 2: active above CCR
     /// ```
     pub fn from_clock(f_timer_hz: u32, f_pwm_hz: u32) -> Result<Self, PwmError> {
         let arr = f_timer_hz
@@ -65,8 +68,8 @@ impl CentreAlignedPwm {
         self.arr
     }
 
-    /// The compare value of a duty in `[0, 1]`, rounded to the nearest
-    /// count; out-of-range duties saturate, NaN gives 50 %.
+    /// The compare value of a duty in `[0, 1]` for PWM mode 2,
+    /// `ARR - round(duty ARR)`; out-of-range duties saturate, NaN gives 50 %.
     pub fn compare(&self, duty: f32) -> u16 {
         let arr = f32::from(self.arr);
         let d = if duty.is_nan() {
@@ -76,7 +79,8 @@ impl CentreAlignedPwm {
         };
         // d * arr + 0.5 lies in [0.5, arr + 0.5]: the cast truncates to
         // the rounded count, at most arr.
-        ((d * arr + 0.5) as u16).min(self.arr)
+        let on = ((d * arr + 0.5) as u16).min(self.arr);
+        self.arr - on
     }
 
     /// The three compare values of a tick's output; with the gates off,
@@ -97,18 +101,19 @@ mod tests {
     #[test]
     fn compare_is_the_rounded_duty_of_the_period_and_saturates() {
         let pwm = CentreAlignedPwm::from_clock(168_000_000, 20_000).unwrap();
-        assert_eq!(pwm.compare(0.0), 0);
-        assert_eq!(pwm.compare(1.0), 4200);
-        assert_eq!(pwm.compare(0.5), 2100);
-        assert_eq!(pwm.compare(1.0 / 4200.0 * 0.49), 0);
-        assert_eq!(pwm.compare(1.0 / 4200.0 * 0.51), 1);
-        assert_eq!(pwm.compare(-0.2), 0);
-        assert_eq!(pwm.compare(7.0), 4200);
-        assert_eq!(pwm.compare(f32::NAN), 2100);
+        let on = |c: u16| 4200 - c;
+        assert_eq!(on(pwm.compare(0.0)), 0);
+        assert_eq!(on(pwm.compare(1.0)), 4200);
+        assert_eq!(on(pwm.compare(0.5)), 2100);
+        assert_eq!(on(pwm.compare(1.0 / 4200.0 * 0.49)), 0);
+        assert_eq!(on(pwm.compare(1.0 / 4200.0 * 0.51)), 1);
+        assert_eq!(on(pwm.compare(-0.2)), 0);
+        assert_eq!(on(pwm.compare(7.0)), 4200);
+        assert_eq!(on(pwm.compare(f32::NAN)), 2100);
         // Every count is reachable and the map is monotonic.
         let mut last = 0;
         for k in 0..=4200u16 {
-            let c = pwm.compare(f32::from(k) / 4200.0);
+            let c = on(pwm.compare(f32::from(k) / 4200.0));
             assert_eq!(c, k);
             assert!(c >= last);
             last = c;
@@ -143,6 +148,6 @@ mod tests {
             gates_enabled: true,
             ..out
         };
-        assert_eq!(pwm.compares(&on), [420, 840, 3780]);
+        assert_eq!(pwm.compares(&on), [3780, 3360, 420]);
     }
 }
