@@ -18,10 +18,25 @@
 //! # Ride-through ([`Expect::RideThrough`])
 //!
 //! No non-finite value; `|i_r|` never above its limit; no trip and the
-//! sampled phase currents below the trip level; `P` and `Q` back within
-//! [`Criteria::pq_band`] of their references within
-//! [`Criteria::recovery_s`] after the event ends (the recovery time is the
-//! time from the end of the event to the last period outside the band).
+//! sampled phase currents below the trip level; with
+//! [`ENVELOPE_CRITERIA`], no pole slip (the engine's count of the
+//! source-to-frame angle passing through +-180 deg; reported otherwise); under an
+//! unbalanced source, the sampled phase currents at most
+//! [`Criteria::unbalanced_current_factor`] times the `|i_r|` limit from
+//! [`Criteria::unbalanced_after_s`] after the fault starts; `P` and `Q`
+//! back within [`Criteria::pq_band`] of their references (of 1 pu for a
+//! zero reference) within [`Criteria::recovery_s`] after the event ends
+//! (the recovery time is the time from the end of the event to the last
+//! period outside the band).
+//!
+//! # Ride-through or restart ([`Expect::RideThroughOrRestart`])
+//!
+//! The envelope's rule (`tests/envelope.rs`): the ride-through checks when
+//! nothing trips; after a trip, the physical reason below in numbers, and
+//! the firmware's own automatic restart within the same run (the engine
+//! keeps ticking the controller and models the blocked converter while the
+//! gates are off): `P` and `Q` back within the band with the gates on
+//! before the last 0.5 s of the run, and there to its end.
 //!
 //! # Trip and restart ([`Expect::TripAndRestart`])
 //!
@@ -53,6 +68,7 @@ use crate::check::{num, Bound, RowResult};
 use crate::sim::{self, Run};
 use crate::workspace;
 use plant_sim::engine::{Sample, StatusCode};
+use plant_sim::envelope;
 use plant_sim::scenario::{ticks_until, Action, Scenario};
 use std::time::Instant;
 
@@ -78,26 +94,51 @@ pub enum Expect {
         /// Delay from the trip to reset + enable \[s\].
         restart_after_s: f64,
     },
+    /// The envelope's rule ([`Expect::RideThrough`] unless it trips; a trip
+    /// only for the physical reason of [`Expect::TripAndRestart`], and then
+    /// the firmware's own automatic restart brings `P` and `Q` back within
+    /// the same run).
+    RideThroughOrRestart,
 }
 
 /// The bounds every row shares.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Criteria {
-    /// `|P - P_r| <= pq_band |P_r|` and `|Q - Q_r| <= pq_band |Q_r|`.
+    /// `|P - P_r| <= pq_band |P_r|` and `|Q - Q_r| <= pq_band |Q_r|` (a zero
+    /// reference read as 1 pu).
     pub pq_band: f64,
     /// Largest recovery time after the event ends \[s\].
     pub recovery_s: f64,
     /// After a trip, from the second period on, the sampled phase currents
     /// stay below this \[pu\].
     pub blocked_current_pu: f64,
+    /// Under an unbalanced source the sampled phase currents stay at most
+    /// this times `i_ref_limit_pu`, from `unbalanced_after_s` after the
+    /// fault starts.
+    pub unbalanced_current_factor: f64,
+    /// See `unbalanced_current_factor` \[s\].
+    pub unbalanced_after_s: f64,
+    /// Whether a pole slip fails the row (else it is reported).
+    pub no_pole_slip: bool,
 }
 
-/// The numbers: within 2 % within 2 s; a blocked converter carries
-/// less than 5 % of rated current.
+/// The numbers (shared with `plant-sim ride-through-map`): within
+/// 2 % within 2 s; a blocked converter carries less than 5 % of rated
+/// current; under an unbalanced fault the phase currents at most 1.1 times
+/// the limit from 20 ms after it starts.
 pub const CRITERIA: Criteria = Criteria {
-    pq_band: 0.02,
-    recovery_s: 2.0,
+    pq_band: envelope::CRITERIA.pq_band,
+    recovery_s: envelope::CRITERIA.recovery_s,
     blocked_current_pu: 0.05,
+    unbalanced_current_factor: envelope::CRITERIA.unbalanced_current_factor,
+    unbalanced_after_s: envelope::CRITERIA.unbalanced_after_s,
+    no_pole_slip: false,
+};
+
+/// The envelope's criteria: [`CRITERIA`] plus no pole slip.
+pub const ENVELOPE_CRITERIA: Criteria = Criteria {
+    no_pole_slip: true,
+    ..CRITERIA
 };
 
 /// The run must go on at least this long after the recovery bound, so
@@ -111,7 +152,11 @@ const F32_SLACK: f64 = 1e-5;
 pub fn run(case: &GridEvent, criteria: &Criteria) -> RowResult {
     let started = Instant::now();
     let mut r = RowResult::new(case.name, case.scenario);
-    if let Err(e) = run_case(case, criteria, &mut r) {
+    let path = workspace::scenario(case.scenario);
+    let result = Scenario::load(&path)
+        .map_err(|e| e.to_string())
+        .and_then(|sc| run_scenario(sc, case.expect, criteria, &mut r));
+    if let Err(e) = result {
         r.error = Some(e);
     }
     r.wall = started.elapsed();
@@ -173,8 +218,7 @@ fn finite(s: &Sample) -> bool {
 }
 
 fn out_of_band(s: &Sample, band: f64) -> bool {
-    (s.p_pu - s.p_r_pu).abs() > band * s.p_r_pu.abs()
-        || (s.q_pu - s.q_r_pu).abs() > band * s.q_r_pu.abs()
+    envelope::out_of_band(s.p_pu, s.p_r_pu, s.q_pu, s.q_r_pu, band)
 }
 
 /// Peak of `f` over `samples` and when.
@@ -253,6 +297,32 @@ fn ride_through_checks(
         Bound::Below(lim.i_trip_pu),
         "pu",
     );
+    if criteria.no_pole_slip {
+        r.check(
+            format!("{prefix}pole slips"),
+            run.trace.pole_slips as f64,
+            Bound::Equal(0.0),
+            "",
+        );
+    } else {
+        r.note(format!("{prefix}pole slips: {}", run.trace.pole_slips));
+    }
+    if let Some(t_fault) = envelope::unbalanced_start_s(&run.scenario) {
+        let t0 = t_fault + criteria.unbalanced_after_s;
+        let k0 = (ticks_until(t0, ts) as usize).min(samples.len());
+        let (i_pk, t_pk) = peak(&samples[k0..], |s| i_abc_pu(s, i_base));
+        r.check(
+            format!(
+                "{prefix}unbalanced: peak sampled |i_abc| from {} s (at {} s), {} x limit",
+                num(t0),
+                num(t_pk),
+                num(criteria.unbalanced_current_factor)
+            ),
+            i_pk,
+            Bound::AtMost(criteria.unbalanced_current_factor * lim.i_ref_pu),
+            "pu",
+        );
+    }
     let end_s = run.scenario.duration_s;
     let last_out = samples
         .iter()
@@ -363,9 +433,62 @@ fn diagnostics(run: &Run, lim: &Limits, k_event: usize, prefix: &str, r: &mut Ro
     }
 }
 
-fn run_case(case: &GridEvent, criteria: &Criteria, r: &mut RowResult) -> Result<(), String> {
-    let path = workspace::scenario(case.scenario);
-    let run = sim::run_file(&path, 1)?;
+/// Runs an envelope case as a row ([`Expect::RideThroughOrRestart`]), or
+/// `None` when its steady state before the event is itself current- or
+/// voltage-limited (the envelope skips those operating points and lists
+/// them).
+pub fn run_envelope_row(name: &str, scenario: Scenario, criteria: &Criteria) -> Option<RowResult> {
+    let started = Instant::now();
+    let mut r = RowResult::new(name, scenario.name.clone());
+    let run = match sim::run(scenario, 1) {
+        Ok(run) => run,
+        Err(e) => {
+            r.error = Some(e);
+            return Some(r);
+        }
+    };
+    if limited_steady_state(&run) {
+        return None;
+    }
+    if let Err(e) = check_run(&run, Expect::RideThroughOrRestart, criteria, &mut r) {
+        r.error = Some(e);
+    }
+    r.wall = started.elapsed();
+    Some(r)
+}
+
+/// Whether the controller limited a reference in `[settle_s, first event)`.
+fn limited_steady_state(run: &Run) -> bool {
+    let sc = &run.scenario;
+    let ts = sc.ts_s();
+    let k0 = ticks_until(sc.settle_s, ts) as usize;
+    let k1 = sc
+        .events
+        .first()
+        .map_or(0, |e| ticks_until(e.t_s, ts) as usize);
+    run.trace
+        .dq
+        .limiting
+        .get(k0..k1.min(run.trace.dq.limiting.len()))
+        .is_some_and(|w| w.iter().any(|&l| l))
+}
+
+fn run_scenario(
+    scenario: Scenario,
+    expect: Expect,
+    criteria: &Criteria,
+    r: &mut RowResult,
+) -> Result<(), String> {
+    let run = sim::run(scenario, 1)?;
+    check_run(&run, expect, criteria, r)
+}
+
+fn check_run(
+    run: &Run,
+    expect: Expect,
+    criteria: &Criteria,
+    r: &mut RowResult,
+) -> Result<(), String> {
     let sc = &run.scenario;
     r.note(format!(
         "{} periods simulated in {:.2} s",
@@ -391,16 +514,51 @@ fn run_case(case: &GridEvent, criteria: &Criteria, r: &mut RowResult) -> Result<
         num(t_event),
         num(t_end)
     ));
-    match case.expect {
+    match expect {
         Expect::RideThrough => {
-            ride_through_checks(&run, &lim, criteria, t_end, criteria.recovery_s, "", r);
-            diagnostics(&run, &lim, k_event, "", r);
+            ride_through_checks(run, &lim, criteria, t_end, criteria.recovery_s, "", r);
+            diagnostics(run, &lim, k_event, "", r);
+        }
+        Expect::RideThroughOrRestart if run.trace.fault.is_none() => {
+            ride_through_checks(run, &lim, criteria, t_end, criteria.recovery_s, "", r);
+            diagnostics(run, &lim, k_event, "", r);
+        }
+        Expect::RideThroughOrRestart => {
+            diagnostics(run, &lim, k_event, "", r);
+            trip_reason_checks(run, &lim, t_event, r);
+            restart_in_run_checks(run, criteria, t_end, r);
         }
         Expect::TripAndRestart { restart_after_s } => {
-            trip_and_restart(&run, &lim, criteria, t_event, restart_after_s, r)?;
+            trip_and_restart(run, &lim, criteria, t_event, restart_after_s, r)?;
         }
     }
     Ok(())
+}
+
+/// After a trip, the firmware's own restart: the run ends with the gates
+/// enabled and `P`, `Q` within the band for the last [`OBSERVE_AFTER_S`].
+fn restart_in_run_checks(run: &Run, criteria: &Criteria, t_end_s: f64, r: &mut RowResult) {
+    let samples = &run.trace.samples;
+    let ts = run.trace.ts_s;
+    let end_s = run.scenario.duration_s;
+    let last_out = samples
+        .iter()
+        .filter(|s| {
+            s.t_s >= t_end_s - 0.5 * ts
+                && (!s.status.is_active() || out_of_band(s, criteria.pq_band))
+        })
+        .map(|s| s.t_s)
+        .reduce(f64::max);
+    let back_s = last_out.map_or(t_end_s, |t| t + ts);
+    r.check(
+        format!(
+            "restart: P, Q back within {} % with the gates on, by (to stay so to the end)",
+            num(100.0 * criteria.pq_band)
+        ),
+        back_s,
+        Bound::AtMost(end_s - OBSERVE_AFTER_S),
+        "s",
+    );
 }
 
 fn trip_and_restart(
@@ -436,46 +594,8 @@ fn trip_and_restart(
     let Some(trip) = trip else {
         return Ok(());
     };
-    let k_trip = ticks_until(trip.t_s, ts) as usize;
-    let before = samples.get(k_event..k_trip).unwrap_or(&[]);
+    let k_trip = trip_reason_checks(run, lim, t_event, r);
     let after = samples.get(k_trip..).unwrap_or(&[]);
-    r.note(format!(
-        "tripped {} ms after the event ({} periods)",
-        num(1e3 * (trip.t_s - t_event)),
-        k_trip.saturating_sub(k_event)
-    ));
-    // The reason: the modulator had no voltage left.
-    let (v_pk, t_v_pk) = peak(before, |s| s.v_dq_pu[0].hypot(s.v_dq_pu[1]));
-    r.check(
-        format!(
-            "reason: peak |v_pcc| event..trip (at {} s) vs V_dc/sqrt3",
-            num(t_v_pk)
-        ),
-        v_pk,
-        Bound::Above(lim.e_mod_pu),
-        "pu",
-    );
-    let v_limited = time_where(before, ts, |s| {
-        matches!(
-            s.status,
-            StatusCode::LimitingVoltage | StatusCode::LimitingBoth
-        )
-    });
-    r.check(
-        "reason: modulator saturated before the trip",
-        1e3 * v_limited,
-        Bound::Above(0.0),
-        "ms",
-    );
-    let (i_r, _) = peak(&samples[..k_trip.min(samples.len())], |s| {
-        s.i_ref_dq_pu[0].hypot(s.i_ref_dq_pu[1])
-    });
-    r.check(
-        format!("peak |i_r| before the trip, limit {} pu", num(lim.i_ref_pu)),
-        i_r,
-        Bound::AtMost(lim.i_ref_pu * (1.0 + F32_SLACK)),
-        "pu",
-    );
     let (i_trip, _) = peak(after.get(..1).unwrap_or(&[]), |s| i_abc_pu(s, i_base));
     r.note(format!(
         "sampled |i_abc| at the trip {} pu (trip level {} pu)",
@@ -523,6 +643,60 @@ fn trip_and_restart(
         r,
     );
     Ok(())
+}
+
+/// The physical reason a trip is accepted for: between the event and the
+/// trip the modulator saturated and the PCC voltage rose above
+/// `V_dc / sqrt 3`, with `|i_r|` within its limit. Returns the trip's
+/// period index (the number of samples without a trip).
+fn trip_reason_checks(run: &Run, lim: &Limits, t_event: f64, r: &mut RowResult) -> usize {
+    let samples = &run.trace.samples;
+    let ts = run.trace.ts_s;
+    let Some(trip) = run.trace.fault else {
+        return samples.len();
+    };
+    let k_event = ticks_until(t_event, ts) as usize;
+    let k_trip = ticks_until(trip.t_s, ts) as usize;
+    let before = samples.get(k_event..k_trip).unwrap_or(&[]);
+    r.note(format!(
+        "tripped ({:?}) {} ms after the event ({} periods)",
+        trip.fault,
+        num(1e3 * (trip.t_s - t_event)),
+        k_trip.saturating_sub(k_event)
+    ));
+    // The reason: the modulator had no voltage left.
+    let (v_pk, t_v_pk) = peak(before, |s| s.v_dq_pu[0].hypot(s.v_dq_pu[1]));
+    r.check(
+        format!(
+            "reason: peak |v_pcc| event..trip (at {} s) vs V_dc/sqrt3",
+            num(t_v_pk)
+        ),
+        v_pk,
+        Bound::Above(lim.e_mod_pu),
+        "pu",
+    );
+    let v_limited = time_where(before, ts, |s| {
+        matches!(
+            s.status,
+            StatusCode::LimitingVoltage | StatusCode::LimitingBoth
+        )
+    });
+    r.check(
+        "reason: modulator saturated before the trip",
+        1e3 * v_limited,
+        Bound::Above(0.0),
+        "ms",
+    );
+    let (i_r, _) = peak(&samples[..k_trip.min(samples.len())], |s| {
+        s.i_ref_dq_pu[0].hypot(s.i_ref_dq_pu[1])
+    });
+    r.check(
+        format!("peak |i_r| before the trip, limit {} pu", num(lim.i_ref_pu)),
+        i_r,
+        Bound::AtMost(lim.i_ref_pu * (1.0 + F32_SLACK)),
+        "pu",
+    );
+    k_trip
 }
 
 /// The scenario as it stands at `t_restart_s`: every event up to then

@@ -3,6 +3,7 @@
 pub mod admittance;
 pub mod analysis;
 pub mod engine;
+pub mod envelope;
 pub mod figures;
 pub mod output;
 pub mod plant;

@@ -55,6 +55,10 @@ enum Command {
     /// Regenerate the paper's figures (Sections III–V) as PNG, SVG and CSV,
     /// with an index.md of the claims they check.
     Reproduce(commands::reproduce::ReproduceArgs),
+    /// Map the large-signal ride-through: operating point against event
+    /// severity (phase jumps, sags, unbalanced faults, frequency events),
+    /// per VA design and grid, as figures and CSV.
+    RideThroughMap(commands::ride_through_map::RideThroughMapArgs),
 }
 
 fn main() -> ExitCode {
@@ -64,5 +68,6 @@ fn main() -> ExitCode {
         Command::Admittance(args) => commands::admittance::main(&args),
         Command::Stability(args) => commands::stability::main(&args),
         Command::Reproduce(args) => commands::reproduce::main(&args),
+        Command::RideThroughMap(args) => commands::ride_through_map::main(&args),
     }
 }

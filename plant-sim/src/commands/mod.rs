@@ -8,6 +8,7 @@
 
 pub mod admittance;
 pub mod reproduce;
+pub mod ride_through_map;
 pub mod run;
 pub mod stability;
 
