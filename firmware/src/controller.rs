@@ -26,6 +26,14 @@
 //!    injection (the space-vector-equivalent choice, which gives the
 //!    `V_dc/sqrt 3` linear range), duties `0.5 + v/V_dc` clamped to `[0, 1]`.
 //!
+//! 7. **Output guard.** Every state the tick leaves behind and every output
+//!    it returns are summed; if the sum is not finite (a NaN or an infinity
+//!    anywhere, or values so large that they overflow), the tick latches
+//!    [`Fault::NonFiniteState`] and returns the safe outputs instead. The
+//!    clamps of steps 4-6 keep finite values in range, but a compare-and-select
+//!    clamp maps NaN to its lower bound, so it cannot be relied on to catch
+//!    one: the guard does.
+//!
 //! The run time is bounded: no data-dependent loops, no allocation, no
 //! panics (no indexing that can fail, no division by a runtime value that
 //! can be zero: `V_dc` is checked first).
@@ -63,6 +71,10 @@ pub enum Fault {
     VoltageOutOfRange,
     /// The dc-link voltage was outside its window.
     DcLinkOutOfRange,
+    /// The output guard found a non-finite (or overflowed) output or
+    /// internal state after a tick's computation: the tick's result is
+    /// discarded and the gates are turned off.
+    NonFiniteState,
 }
 
 /// Controller status after a tick.
@@ -171,6 +183,31 @@ fn safe_output<T: Real>(status: Status) -> Output<T> {
         gates_enabled: false,
         e_ref_dq_v: Complex::new(T::zero(), T::zero()),
         status,
+    }
+}
+
+impl<T: Real> ControllerState<T> {
+    /// Whether every stored value is finite: their sum is finite exactly
+    /// when none is NaN or infinite, unless finite values overflow it, which
+    /// is out of range just as well (no state of a working converter comes
+    /// near `f32::MAX`). Additions and one compare, in a fixed order: the
+    /// same result on every target.
+    pub fn is_finite(&self) -> bool {
+        let section = |s: &SectionState<T>| s.u.re + s.u.im + s.y.re + s.y.im;
+        let p = &self.power;
+        let sum = p.theta_rad
+            + p.omega_int_rad_s
+            + p.e_int_pu
+            + section(&p.filter)
+            + section(&self.va.ff)
+            + section(&self.va.s_a)
+            + section(&self.va.s_c)
+            + section(&self.ff)
+            + self.pi.integ.re
+            + self.pi.integ.im
+            + self.pi.err_prev.re
+            + self.pi.err_prev.im;
+        sum.is_finite()
     }
 }
 
@@ -449,6 +486,14 @@ impl<T: Real> Controller<T> {
             i_ref_dq_a: i_track,
             i_va_dq_a: i_va,
         };
+        // Output guard (step 7): `e_r` is what the duties are made from
+        // (a NaN there would be clamped to a duty of 0, not caught by the
+        // modulator's clamp); `omega` and `E` are outputs of the outer loops.
+        let outputs = e_r.re + e_r.im + pq.omega_rad_s + pq.e_pu;
+        if !(outputs.is_finite() && self.state.is_finite()) {
+            self.fault = Some(Fault::NonFiniteState);
+            return safe_output(Status::Fault(Fault::NonFiniteState));
+        }
         let status = if i_limited || v_limited {
             Status::Limiting {
                 current: i_limited,
@@ -637,6 +682,40 @@ mod tests {
         assert_eq!(c.tick(&good).status, Status::Disabled);
         c.enable();
         assert_eq!(c.tick(&good).status, Status::Running);
+    }
+
+    #[test]
+    fn a_non_finite_state_latches_a_fault_with_the_gates_off() {
+        type Poison = fn(&mut ControllerState<f32>);
+        let poison: [(&str, Poison); 4] = [
+            ("PI integrator NaN", |s| s.pi.integ.re = f32::NAN),
+            ("VA section infinite", |s| s.va.s_c.y.im = f32::INFINITY),
+            ("feedforward state NaN", |s| s.ff.y.re = f32::NAN),
+            ("angle NaN", |s| s.power.theta_rad = f32::NAN),
+        ];
+        for (what, poison) in poison {
+            let mut c = Controller::<f32>::new(&Params::from_f64(&TABLE_II_5KW)).unwrap();
+            c.set_power_references(0.5, 0.3).unwrap();
+            c.enable();
+            let v = c.design().bases.v_peak_v;
+            let th = 2.0 * core::f32::consts::FRAC_PI_3;
+            let good = Measurements {
+                i_abc_a: [0.0; 3],
+                v_abc_v: [v, v * (-th).cos(), v * th.cos()],
+                v_dc_v: 2.45 * v,
+            };
+            for _ in 0..10 {
+                assert!(c.tick(&good).gates_enabled, "{what}");
+            }
+            poison(c.state_mut());
+            let out = c.tick(&good);
+            assert_eq!(out.status, Status::Fault(Fault::NonFiniteState), "{what}");
+            assert!(!out.gates_enabled && out.duty == [0.5; 3], "{what}");
+            assert_eq!(c.tick(&good).status, Status::Fault(Fault::NonFiniteState));
+            c.reset();
+            c.enable();
+            assert!(c.tick(&good).gates_enabled, "{what}: after reset");
+        }
     }
 
     #[test]

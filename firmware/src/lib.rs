@@ -43,8 +43,8 @@ pub use discretise::{complex_vector_to_dq, FirstOrder, Mat2, Section, SectionSta
 pub use feedforward::{Feedforward, FeedforwardFilter};
 pub use num_complex::Complex;
 pub use params::{
-    Bases, Design, Limits, Param, ParamError, Params, ParamsBuilder, Reason, TABLE_I, TABLE_II_1KW,
-    TABLE_II_5KW,
+    Bases, Design, Limits, Param, ParamError, Params, ParamsBuilder, Reason, I_BASE_RANGE_A,
+    MIN_POLE_TS, TABLE_I, TABLE_II_1KW, TABLE_II_5KW,
 };
 pub use power_loops::{PowerLoopGains, PowerLoopOutput, PowerLoopState};
 pub use real::{clamp, max2, min2, sin_cos, wrap_angle, Real};

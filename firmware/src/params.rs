@@ -167,7 +167,51 @@ pub enum Param {
     QRef,
 }
 
+/// The base current `I_base = (2/3) S_base / V_base` a parameter set may
+/// imply [A peak]: from a 1 kVA, 690 V converter (1.2 A) with a decade to
+/// spare, to an aggregated 500 MVA wind park modelled at 690 V (0.6 MA).
+/// See `docs/parameters.md`.
+pub const I_BASE_RANGE_A: (f64, f64) = (0.1, 1e6);
+
+/// The slowest continuous pole the design accepts, in units of `f_s`
+/// [rad/s per Hz]: `|p| T_s >= 1e-5`. A Tustin pole `(1 + p T_s/2) / (1 -
+/// p T_s/2)` then differs from 1 by at least 1e-5, about 170 f32 ulps.
+pub const MIN_POLE_TS: f64 = 1e-5;
+
 impl Param {
+    /// The range `[min, max]` a real converter's value of this field lies
+    /// in; [`Params::design`] refuses a value outside it with
+    /// [`Reason::OutOfRange`] (zero and negative values with
+    /// [`Reason::NotPositive`]). Fields bounded by others as well (`f_ireg
+    /// <= f_s/9`, `E_0` in `[E_min, E_max]`, ...) are checked against those
+    /// too. The reasons for each range are in `docs/parameters.md`.
+    pub const fn plausible_range(self) -> (f64, f64) {
+        match self {
+            Param::SBase => (100.0, 1e10),
+            Param::VBase => (10.0, 1e6),
+            Param::FBase => (10.0, 1000.0),
+            Param::LF => (0.005, 1.0),
+            Param::RF => (1e-4, 0.5),
+            Param::FS => (500.0, 1e6),
+            Param::LV => (0.01, 2.0),
+            Param::RV => (1e-3, 2.0),
+            Param::FIreg => (10.0, 1e5),
+            Param::FFf => (0.1, 5e5),
+            Param::FPqreg => (0.01, 1e4),
+            Param::FPqFilter => (0.0, 5e5),
+            Param::IRefLimit => (0.1, 5.0),
+            Param::ITrip => (0.2, 10.0),
+            Param::E0 => (0.1, 3.0),
+            Param::EMin => (0.1, 1.5),
+            Param::EMax => (0.1, 3.0),
+            Param::FDevMax => (0.01, 500.0),
+            Param::VMeasMax => (1.1, 10.0),
+            Param::VDcMin => (0.1, 10.0),
+            Param::VDcMax => (0.1, 100.0),
+            Param::PRef | Param::QRef => (-2.0, 2.0),
+        }
+    }
+
     /// The field's name in [`Params`] and in the scenario files.
     pub const fn name(self) -> &'static str {
         match self {
@@ -300,6 +344,12 @@ fn within<T: Real>(param: Param, v: T, min: T, max: T) -> Result<T, ParamError> 
     }
 }
 
+/// A positive value inside the field's [`Param::plausible_range`].
+fn plausible<T: Real>(param: Param, v: T) -> Result<T, ParamError> {
+    let (min, max) = param.plausible_range();
+    within(param, positive(param, v)?, T::lit(min), T::lit(max))
+}
+
 /// A validated frequency below Nyquist.
 fn below_nyquist<T: Real>(param: Param, v: T, f_s_hz: T) -> Result<T, ParamError> {
     let nyquist = f_s_hz / T::lit(2.0);
@@ -414,11 +464,18 @@ impl<T: Real> Params<T> {
     pub fn check_feedforward(ff: Feedforward<T>, f_s_hz: T) -> Result<Feedforward<T>, ParamError> {
         if let Feedforward::LowPass { f_ff_hz } = ff {
             below_nyquist(Param::FFf, f_ff_hz, f_s_hz)?;
+            plausible(Param::FFf, f_ff_hz)?;
         }
         Ok(ff)
     }
 
     /// Validates every field and derives the SI design values.
+    ///
+    /// Every field must lie in its plausible range ([`Param::plausible_range`],
+    /// reasoned in `docs/parameters.md`), and the fields must fit each
+    /// other: the grid frequency well below Nyquist, `f_ireg <= f_s/9`,
+    /// `f_pqreg <= f_ireg/10`, `I_trip > |i_r|` limit, `E_min <= E_0 <=
+    /// E_max`, and a base current `I_base` in [`I_BASE_RANGE_A`].
     ///
     /// ```
     /// use gfm_firmware::{Params, Param, TABLE_I};
@@ -426,14 +483,16 @@ impl<T: Real> Params<T> {
     /// assert!(p.design().is_ok());
     /// p.l_f_pu = -0.1;
     /// assert_eq!(p.design().unwrap_err().param, Param::LF);
+    /// p.l_f_pu = 1e4;
+    /// assert_eq!(p.design().unwrap_err().param, Param::LF);
     /// ```
     pub fn design(&self) -> Result<Design<T>, ParamError> {
         let two = T::lit(2.0);
         let two_pi = two * T::PI();
-        let s = positive(Param::SBase, self.s_base_va)?;
-        let v_ll = positive(Param::VBase, self.v_base_ll_rms_v)?;
-        let f_base = positive(Param::FBase, self.f_base_hz)?;
-        let f_s = positive(Param::FS, self.f_s_hz)?;
+        let s = plausible(Param::SBase, self.s_base_va)?;
+        let v_ll = plausible(Param::VBase, self.v_base_ll_rms_v)?;
+        let f_base = plausible(Param::FBase, self.f_base_hz)?;
+        let f_s = plausible(Param::FS, self.f_s_hz)?;
         let nyquist = f_s / two;
         // The grid frequency itself must be well inside the sampled band.
         if f_base >= nyquist / T::lit(4.0) {
@@ -446,10 +505,28 @@ impl<T: Real> Params<T> {
                 },
             ));
         }
-        let l_f_pu = positive(Param::LF, self.l_f_pu)?;
-        let r_f_pu = positive(Param::RF, self.r_f_pu)?;
-        let l_v_pu = positive(Param::LV, self.l_v_pu)?;
-        let r_v_pu = positive(Param::RV, self.r_v_pu)?;
+        // The base current `(2/3) S / V_peak = sqrt(2/3) S / V_ll` must be
+        // one a converter can carry: refuse the power for this voltage.
+        let sqrt_2_3 = T::lit(0.816_496_580_927_726);
+        let (i_min, i_max) = I_BASE_RANGE_A;
+        let s_min = T::lit(i_min) * v_ll / sqrt_2_3;
+        let s_max = T::lit(i_max) * v_ll / sqrt_2_3;
+        within(Param::SBase, s, s_min, s_max)?;
+        let l_f_pu = plausible(Param::LF, self.l_f_pu)?;
+        let r_f_pu = plausible(Param::RF, self.r_f_pu)?;
+        // The current controller's integral zero `k_i/k_p = R_f/L_f` is a
+        // pole of the conventional VA and a section of the IMC one; below
+        // `MIN_POLE_TS f_s` its Tustin pole rounds to 1 in f32 (and the
+        // section's steady state to 0/0).
+        let r_f_min = T::lit(MIN_POLE_TS) * f_s * l_f_pu / (two_pi * f_base);
+        within(
+            Param::RF,
+            r_f_pu,
+            r_f_min,
+            T::lit(Param::RF.plausible_range().1),
+        )?;
+        let l_v_pu = plausible(Param::LV, self.l_v_pu)?;
+        let r_v_pu = plausible(Param::RV, self.r_v_pu)?;
         let f_ireg = below_nyquist(Param::FIreg, self.f_ireg_hz, f_s)?;
         let f_ireg_max = f_s / T::lit(9.0);
         if f_ireg > f_ireg_max {
@@ -461,19 +538,20 @@ impl<T: Real> Params<T> {
                 },
             ));
         }
+        plausible(Param::FIreg, f_ireg)?;
         let feedforward = Self::check_feedforward(self.feedforward, f_s)?;
         let f_pq_max = f_ireg / T::lit(10.0);
         let f_pq = within(
             Param::FPqreg,
             positive(Param::FPqreg, self.f_pqreg_hz)?,
-            T::zero(),
+            T::lit(Param::FPqreg.plausible_range().0),
             f_pq_max,
         )?;
         let f_pq_filter = finite(Param::FPqFilter, self.f_pq_filter_hz)?;
         if f_pq_filter != T::zero() {
             within(Param::FPqFilter, f_pq_filter, T::lit(10.0) * f_pq, nyquist)?;
         }
-        let i_ref = positive(Param::IRefLimit, self.i_ref_limit_pu)?;
+        let i_ref = plausible(Param::IRefLimit, self.i_ref_limit_pu)?;
         let i_trip = positive(Param::ITrip, self.i_trip_pu)?;
         if i_trip <= i_ref {
             return Err(err(
@@ -481,23 +559,29 @@ impl<T: Real> Params<T> {
                 i_trip,
                 Reason::OutOfRange {
                     min: i_ref.to_f64_lossless(),
-                    max: f64::INFINITY,
+                    max: Param::ITrip.plausible_range().1,
                 },
             ));
         }
-        let e_min = positive(Param::EMin, self.e_min_pu)?;
-        let e_max = within(Param::EMax, self.e_max_pu, e_min, T::lit(3.0))?;
+        plausible(Param::ITrip, i_trip)?;
+        let e_min = plausible(Param::EMin, self.e_min_pu)?;
+        let e_max = within(
+            Param::EMax,
+            self.e_max_pu,
+            e_min,
+            T::lit(Param::EMax.plausible_range().1),
+        )?;
         let e0 = within(Param::E0, self.e0_pu, e_min, e_max)?;
         let f_dev = within(Param::FDevMax, self.f_dev_max_hz, T::zero(), f_base / two)?;
         positive(Param::FDevMax, f_dev)?;
-        let v_meas_max = within(
-            Param::VMeasMax,
-            self.v_meas_max_pu,
-            T::lit(1.1),
-            T::lit(100.0),
+        let v_meas_max = plausible(Param::VMeasMax, self.v_meas_max_pu)?;
+        let v_dc_min = plausible(Param::VDcMin, self.v_dc_min_pu)?;
+        let v_dc_max = within(
+            Param::VDcMax,
+            self.v_dc_max_pu,
+            v_dc_min,
+            T::lit(Param::VDcMax.plausible_range().1),
         )?;
-        let v_dc_min = positive(Param::VDcMin, self.v_dc_min_pu)?;
-        let v_dc_max = within(Param::VDcMax, self.v_dc_max_pu, v_dc_min, T::lit(1e3))?;
 
         let omega_base = two_pi * f_base;
         let v_peak = v_ll * T::lit(0.816_496_580_927_726);
@@ -668,6 +752,58 @@ mod tests {
                 }
                 Ok(_) => panic!("{what}: accepted"),
             }
+        }
+    }
+
+    /// Ordinary converters from 1 kW to 1 GW, each with the paper's per-unit
+    /// control design and its own base and sampling rate.
+    #[test]
+    fn ordinary_converters_from_1_kw_to_1_gw_are_plausible() {
+        let converters = [
+            // (S [VA], V_ll [V], f_base [Hz], f_s [Hz], L_f [pu])
+            (1e3, 230.0, 50.0, 20e3, 0.05),
+            (1e3, 690.0, 60.0, 10e3, 0.1),
+            (2e6, 690.0, 50.0, 8e3, 0.1),
+            (10e6, 3.3e3, 60.0, 5e3, 0.15),
+            (100e6, 33e3, 50.0, 4e3, 0.2),
+            (1e9, 400e3, 50.0, 2e3, 0.3),
+            (1e9, 525e3, 60.0, 10e3, 0.25),
+        ];
+        for (s, v, f, f_s, l_f) in converters {
+            let p = Params {
+                s_base_va: s,
+                v_base_ll_rms_v: v,
+                f_base_hz: f,
+                f_s_hz: f_s,
+                l_f_pu: l_f,
+                f_ireg_hz: f_s / 20.0,
+                f_pqreg_hz: 1.0,
+                ..TABLE_I
+            };
+            assert!(p.design().is_ok(), "{s} VA, {v} V: {:?}", p.design());
+            assert!(Params::<f32>::from_f64(&p).design().is_ok());
+        }
+    }
+
+    #[test]
+    fn absurd_magnitudes_are_refused_with_the_bound() {
+        let cases: &[Case] = &[
+            ("S_base 1e300", |p| p.s_base_va = 1e300, Param::SBase),
+            ("V_base 1e300", |p| p.v_base_ll_rms_v = 1e300, Param::VBase),
+            ("f_s 1e300", |p| p.f_s_hz = 1e300, Param::FS),
+            ("L_f 1e4 pu", |p| p.l_f_pu = 1e4, Param::LF),
+            ("R_v 1e-9 pu", |p| p.r_v_pu = 1e-9, Param::RV),
+            ("1 GVA at 10 V", |p| p.v_base_ll_rms_v = 10.0, Param::SBase),
+        ];
+        for (what, mutate, param) in cases {
+            let mut p = TABLE_I;
+            mutate(&mut p);
+            let e = p.design().unwrap_err();
+            assert_eq!(e.param, *param, "{what}: {e}");
+            assert!(matches!(e.reason, Reason::OutOfRange { .. }), "{what}: {e}");
+            // f32 sees the same bounds (1e300 is inf there: not finite).
+            let e32 = Params::<f32>::from_f64(&p).design().unwrap_err();
+            assert_eq!(e32.param, *param, "{what} (f32): {e32}");
         }
     }
 

@@ -1056,6 +1056,7 @@ mod tests {
             Fault::Overcurrent,
             Fault::VoltageOutOfRange,
             Fault::DcLinkOutOfRange,
+            Fault::NonFiniteState,
         ] {
             all.push(Status::Fault(f));
         }

@@ -35,6 +35,9 @@ enum Why {
     TooFast(f64),
     /// `OutOfRange { min, max }`.
     Range(f64, f64),
+    /// `OutOfRange { min, max }` for a value too large for its field that
+    /// still fits an `f64`; `NotFinite` in `f32`, where it overflows.
+    Absurd(f64, f64),
 }
 
 impl Why {
@@ -45,9 +48,10 @@ impl Why {
             (Why::NotFinite, Reason::NotFinite) | (Why::NotPositive, Reason::NotPositive) => true,
             (Why::Nyquist(n), Reason::AtOrAboveNyquist { nyquist_hz }) => close(n, nyquist_hz),
             (Why::TooFast(m), Reason::TooFastForSampling { max_hz }) => close(m, max_hz),
-            (Why::Range(lo, hi), Reason::OutOfRange { min, max }) => {
+            (Why::Range(lo, hi) | Why::Absurd(lo, hi), Reason::OutOfRange { min, max }) => {
                 close(lo, min) && close(hi, max)
             }
+            (Why::Absurd(..), Reason::NotFinite) => true,
             _ => false,
         }
     }
@@ -76,6 +80,86 @@ use Breakage::Field;
 /// Table I: f_s = 4 kHz (Nyquist 2 kHz, f_s/9 = 444.4 Hz), f_ireg = 200 Hz,
 /// f_pqreg = 5 Hz, |i_r| limit 1.2 pu, E clamp [0.5, 1.5] pu, f_base 50 Hz.
 const PARAM_CASES: &[ParamCase] = &[
+    // Plausibility bounds (docs/parameters.md), first the cases of issue 9.
+    ParamCase {
+        what: "L_f 1e4 pu (gave e_ref = NaN with the gates on in f32)",
+        breakage: Field(|p| p.l_f_pu = 1e4),
+        param: Param::LF,
+        why: Why::Range(0.005, 1.0),
+    },
+    ParamCase {
+        what: "S_base 1e300 VA",
+        breakage: Field(|p| p.s_base_va = 1e300),
+        param: Param::SBase,
+        why: Why::Absurd(100.0, 1e10),
+    },
+    ParamCase {
+        what: "V_base 1e300 V",
+        breakage: Field(|p| p.v_base_ll_rms_v = 1e300),
+        param: Param::VBase,
+        why: Why::Absurd(10.0, 1e6),
+    },
+    ParamCase {
+        what: "f_s 1e300 Hz",
+        breakage: Field(|p| p.f_s_hz = 1e300),
+        param: Param::FS,
+        why: Why::Absurd(500.0, 1e6),
+    },
+    ParamCase {
+        what: "100 MVA at 10 V (a base current of 8 MA)",
+        breakage: Field(|p| p.v_base_ll_rms_v = 10.0),
+        param: Param::SBase,
+        // I_base in [0.1 A, 1 MA] at V_peak = sqrt(2/3) 10 V.
+        why: Why::Range(1.224744871391589, 12247448.71391589),
+    },
+    ParamCase {
+        what: "L_f 1e-4 pu",
+        breakage: Field(|p| p.l_f_pu = 1e-4),
+        param: Param::LF,
+        why: Why::Range(0.005, 1.0),
+    },
+    ParamCase {
+        what: "R_f 1 pu",
+        breakage: Field(|p| p.r_f_pu = 1.0),
+        param: Param::RF,
+        why: Why::Range(1e-4, 0.5),
+    },
+    ParamCase {
+        what: "L_v 50 pu",
+        breakage: Field(|p| p.l_v_pu = 50.0),
+        param: Param::LV,
+        why: Why::Range(0.01, 2.0),
+    },
+    ParamCase {
+        what: "R_v 1e-9 pu",
+        breakage: Field(|p| p.r_v_pu = 1e-9),
+        param: Param::RV,
+        why: Why::Range(1e-3, 2.0),
+    },
+    ParamCase {
+        what: "f_base 5 Hz",
+        breakage: Field(|p| p.f_base_hz = 5.0),
+        param: Param::FBase,
+        why: Why::Range(10.0, 1000.0),
+    },
+    ParamCase {
+        what: "f_ireg 5 Hz",
+        breakage: Field(|p| p.f_ireg_hz = 5.0),
+        param: Param::FIreg,
+        why: Why::Range(10.0, 1e5),
+    },
+    ParamCase {
+        what: "current limit 50 pu",
+        breakage: Field(|p| p.i_ref_limit_pu = 50.0),
+        param: Param::IRefLimit,
+        why: Why::Range(0.1, 5.0),
+    },
+    ParamCase {
+        what: "trip level 20 pu",
+        breakage: Field(|p| p.i_trip_pu = 20.0),
+        param: Param::ITrip,
+        why: Why::Range(0.2, 10.0),
+    },
     ParamCase {
         what: "negative base power",
         breakage: Field(|p| p.s_base_va = -1.0),
@@ -200,7 +284,7 @@ const PARAM_CASES: &[ParamCase] = &[
         what: "f_pqreg above f_ireg/10",
         breakage: Field(|p| p.f_pqreg_hz = 50.0),
         param: Param::FPqreg,
-        why: Why::Range(0.0, 20.0),
+        why: Why::Range(0.01, 20.0),
     },
     ParamCase {
         what: "P/Q filter below 10 f_pqreg",
@@ -230,7 +314,7 @@ const PARAM_CASES: &[ParamCase] = &[
         what: "trip below the current limit",
         breakage: Field(|p| p.i_trip_pu = 1.0),
         param: Param::ITrip,
-        why: Why::Range(1.2, f64::INFINITY),
+        why: Why::Range(1.2, 10.0),
     },
     ParamCase {
         what: "NaN trip level",
@@ -278,7 +362,7 @@ const PARAM_CASES: &[ParamCase] = &[
         what: "voltage plausibility below 1.1 pu",
         breakage: Field(|p| p.v_meas_max_pu = 0.9),
         param: Param::VMeasMax,
-        why: Why::Range(1.1, 100.0),
+        why: Why::Range(1.1, 10.0),
     },
     ParamCase {
         what: "zero dc-link minimum",
@@ -290,7 +374,7 @@ const PARAM_CASES: &[ParamCase] = &[
         what: "dc-link maximum below the minimum",
         breakage: Field(|p| p.v_dc_max_pu = 0.1),
         param: Param::VDcMax,
-        why: Why::Range(0.5, 1000.0),
+        why: Why::Range(0.5, 100.0),
     },
     ParamCase {
         what: "NaN active-power reference",

@@ -304,11 +304,12 @@ pub fn result_code(r: Result<(), ParamError>) -> u32 {
     }
 }
 
-const FAULTS: [Fault; 4] = [
+const FAULTS: [Fault; 5] = [
     Fault::NonFiniteMeasurement,
     Fault::Overcurrent,
     Fault::VoltageOutOfRange,
     Fault::DcLinkOutOfRange,
+    Fault::NonFiniteState,
 ];
 
 /// Status word: bits 0-7 the kind (0 disabled, 1 running, 2 limiting,

@@ -149,6 +149,7 @@ impl StatusCode {
             StatusCode::Fault(Fault::Overcurrent) => "fault_overcurrent",
             StatusCode::Fault(Fault::VoltageOutOfRange) => "fault_voltage",
             StatusCode::Fault(Fault::DcLinkOutOfRange) => "fault_dc_link",
+            StatusCode::Fault(Fault::NonFiniteState) => "fault_non_finite_state",
         }
     }
 
