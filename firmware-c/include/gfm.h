@@ -127,6 +127,9 @@ enum GfmFault
   GFM_FAULT_VOLTAGE_OUT_OF_RANGE = 3,
   // The dc-link voltage was outside its window.
   GFM_FAULT_DC_LINK_OUT_OF_RANGE = 4,
+  // A non-finite output or internal state after the tick's computation
+  // (the output guard).
+  GFM_FAULT_NON_FINITE_STATE = 5,
   // A fault this ABI version does not name.
   GFM_FAULT_OTHER = 255,
 };

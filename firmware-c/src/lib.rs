@@ -107,6 +107,9 @@ pub enum GfmFault {
     VoltageOutOfRange = 3,
     /// The dc-link voltage was outside its window.
     DcLinkOutOfRange = 4,
+    /// A non-finite output or internal state after the tick's computation
+    /// (the output guard).
+    NonFiniteState = 5,
     /// A fault this ABI version does not name.
     Other = 255,
 }
@@ -519,6 +522,7 @@ fn fault_code(f: Option<Fault>) -> GfmFault {
         Some(Fault::Overcurrent) => GfmFault::Overcurrent,
         Some(Fault::VoltageOutOfRange) => GfmFault::VoltageOutOfRange,
         Some(Fault::DcLinkOutOfRange) => GfmFault::DcLinkOutOfRange,
+        Some(Fault::NonFiniteState) => GfmFault::NonFiniteState,
         #[allow(unreachable_patterns)]
         Some(_) => GfmFault::Other,
     }

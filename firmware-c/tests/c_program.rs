@@ -172,6 +172,7 @@ fn codes(s: Status) -> (u32, u32, u32, u32) {
         Fault::Overcurrent => 2,
         Fault::VoltageOutOfRange => 3,
         Fault::DcLinkOutOfRange => 4,
+        Fault::NonFiniteState => 5,
         #[allow(unreachable_patterns)]
         _ => 255,
     };

@@ -168,13 +168,13 @@ pub enum Param {
 }
 
 /// The base current `I_base = (2/3) S_base / V_base` a parameter set may
-/// imply [A peak]: from a 1 kVA, 690 V converter (1.2 A) with a decade to
+/// imply \[A peak\]: from a 1 kVA, 690 V converter (1.2 A) with a decade to
 /// spare, to an aggregated 500 MVA wind park modelled at 690 V (0.6 MA).
 /// See `docs/parameters.md`.
 pub const I_BASE_RANGE_A: (f64, f64) = (0.1, 1e6);
 
 /// The slowest continuous pole the design accepts, in units of `f_s`
-/// [rad/s per Hz]: `|p| T_s >= 1e-5`. A Tustin pole `(1 + p T_s/2) / (1 -
+/// \[rad/s per Hz\]: `|p| T_s >= 1e-5`. A Tustin pole `(1 + p T_s/2) / (1 -
 /// p T_s/2)` then differs from 1 by at least 1e-5, about 170 f32 ulps.
 pub const MIN_POLE_TS: f64 = 1e-5;
 
