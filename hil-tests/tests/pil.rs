@@ -955,3 +955,167 @@ fn hot_path_reaches_no_soft_float_panic_or_fused_routine() {
         "the tick reaches a soft-float, panic or fused routine:\n{report}"
     );
 }
+
+/// The calls a control application makes besides `tick`, timed on the
+/// image (exact instructions, `REPEATS` copies each): the rows of
+/// `docs/embedding.md`'s cost table.
+#[test]
+fn api_calls_are_timed_and_bounded() {
+    use hil_tests::pil::protocol::{call, NO_TIMING};
+    let Some(pil) = Pil::get() else { return };
+    let columns: [(&str, Configuration); 4] = [
+        (
+            "Table II 5 kW, IMC",
+            config(ParamSet::TableII5kW, VaDesign::Imc).into(),
+        ),
+        (
+            "Table II 5 kW, conv.",
+            config(ParamSet::TableII5kW, VaDesign::Conventional).into(),
+        ),
+        (
+            "Table I, IMC",
+            config(ParamSet::TableI, VaDesign::Imc).into(),
+        ),
+        ("user's, IMC", Configuration::User(user_params())),
+    ];
+    // (label, call, a, b): `enable` is timed on a disabled controller (on a
+    // running one it does nothing), after a `DISABLE`.
+    let calls: [(&str, u32, f32, f32); 8] = [
+        (
+            "set_power_references(0.4, 0.05)",
+            call::SET_POWER_REFERENCES,
+            0.4,
+            0.05,
+        ),
+        (
+            "set_power_references(3, 0): refused",
+            call::SET_POWER_REFERENCES,
+            3.0,
+            0.0,
+        ),
+        (
+            "set_feedforward(low-pass 1.5 kHz)",
+            call::SET_FEEDFORWARD,
+            1500.0,
+            0.0,
+        ),
+        ("set_feedforward(off)", call::SET_FEEDFORWARD, 0.0, 0.0),
+        (
+            "set_feedforward(unfiltered)",
+            call::SET_FEEDFORWARD,
+            f32::INFINITY,
+            0.0,
+        ),
+        ("set_angle(1.0)", call::SET_ANGLE, 1.0, 0.0),
+        ("reset()", call::RESET, 0.0, 0.0),
+        ("enable() (from disabled)", call::ENABLE, 0.0, 0.0),
+    ];
+    let recordings: Vec<Recording> = columns
+        .iter()
+        .map(|(name, cfg)| {
+            let s = Scenario {
+                name,
+                config: *cfg,
+                p_r_pu: 0.5,
+                q_r_pu: 0.1,
+                ticks: 400,
+                events: vec![(0.99, Event::Timing(REPEATS))],
+            };
+            let mut rec = record(&s, &mut plant_of(&s));
+            let end = rec.requests.pop().expect("END");
+            rec.expected.pop();
+            let mut m = Machine::new(HostBench);
+            for r in &rec.requests {
+                m.handle(r);
+            }
+            let calibration = CALIBRATION_LOOPS.map(|n| Request::Calibrate { n });
+            rec.requests.splice(0..0, calibration);
+            rec.expected.splice(0..0, calibration.map(|_| [0; 8]));
+            for (label, c, a, b) in calls {
+                if c == call::ENABLE {
+                    rec.requests.push(Request::Disable);
+                    rec.expected.push(m.handle(&Request::Disable));
+                }
+                let r = Request::TimeCall { call: c, a, b };
+                assert!(!label.is_empty());
+                rec.expected.push(m.handle(&r));
+                rec.requests.push(r);
+            }
+            rec.expected.push(m.handle(&end));
+            rec.requests.push(end);
+            rec
+        })
+        .collect();
+    let actual = run_all(pil, &recordings);
+    let mut table = vec![[String::new(), String::new(), String::new(), String::new()]; calls.len()];
+    let mut cost = vec![[0u32; 4]; calls.len()];
+    for (col, (rec, act)) in recordings.iter().zip(&actual).enumerate() {
+        // Everything after the calibration is the host's, bit for bit.
+        let replay = Recording {
+            requests: rec.requests[2..].to_vec(),
+            expected: rec.expected[2..].to_vec(),
+        };
+        if let Some(m) = first_mismatch(&replay, &act[2..]) {
+            panic!("{}: the image differs from the host at {m}", columns[col].0);
+        }
+        let k = Timing::instructions_per_count(&act[0], &act[1]);
+        assert!((k - 40.0).abs() < 1e-3, "calibration: {k}");
+        let timing_reply = rec
+            .requests
+            .iter()
+            .zip(act)
+            .rev()
+            .find(|(r, _)| matches!(r, Request::Timing { .. }))
+            .map(|(_, a)| *a)
+            .expect("a TIMING request");
+        let timing = Timing {
+            instructions_per_count: k,
+            repeats: timing_reply[1],
+            empty_counts: timing_reply[2],
+        };
+        let timed: Vec<u32> = rec
+            .requests
+            .iter()
+            .zip(act)
+            .filter(|(r, _)| matches!(r, Request::TimeCall { .. }))
+            .map(|(_, a)| {
+                assert_eq!(a[0], op::TIME_CALL);
+                assert_ne!(a[2], NO_TIMING);
+                timing.instructions(a[2]).expect("timed")
+            })
+            .collect();
+        assert_eq!(timed.len(), calls.len());
+        for (row, n) in timed.iter().enumerate() {
+            cost[row][col] = *n;
+            table[row][col] = n.to_string();
+        }
+    }
+    let mut text = String::from("| call |");
+    for (name, _) in &columns {
+        text += &format!(" {name} |");
+    }
+    text += "\n|---|---:|---:|---:|---:|\n";
+    for ((label, ..), row) in calls.iter().zip(&table) {
+        text += &format!("| `{label}` | {} |\n", row.join(" | "));
+    }
+    println!("instructions per call (exact, {REPEATS} repeats):\n\n{text}");
+    let _ = std::fs::write(hil_tests::pil::target_dir().join("api-cost.md"), &text);
+    // set_feedforward recomputes the IMC VA's coefficients (they depend on
+    // f_ff); the conventional VA's do not change, but are rebuilt too.
+    let ff = calls
+        .iter()
+        .position(|c| c.0.starts_with("set_feedforward(low"))
+        .expect("row");
+    assert!(
+        cost[ff][0] > cost[ff][1],
+        "IMC retune costs more: {:?}",
+        cost[ff]
+    );
+    // Every call is bounded: no loops over data, no allocation.
+    for (row, (label, ..)) in cost.iter().zip(&calls) {
+        assert!(
+            row.iter().all(|&n| n > 0 && n < 4000),
+            "{label}: {row:?} instructions"
+        );
+    }
+}

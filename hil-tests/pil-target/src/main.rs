@@ -33,8 +33,8 @@ mod protocol;
 
 use core::hint::black_box;
 use core::panic::PanicInfo;
-use gfm_firmware::{Controller, Measurements, Output};
-use protocol::{Bench, Machine, Record, Request, RECORD_BYTES};
+use gfm_firmware::{Controller, Feedforward, Measurements, Output};
+use protocol::{call, Bench, Machine, Record, Request, RECORD_BYTES};
 
 /// A tick as the harness calls it: controller, input, where to put the
 /// output. (`extern "C"` so that the reference, [`hw::empty_tick`], can be
@@ -45,6 +45,51 @@ type TickFn = extern "C" fn(&mut Controller<f32>, &Measurements<f32>, &mut Outpu
 #[inline(never)]
 extern "C" fn tick_into(c: &mut Controller<f32>, m: &Measurements<f32>, out: &mut Output<f32>) {
     *out = c.tick(m);
+}
+
+// The timed controller calls, in the tick's signature so that the same loop
+// and the same empty reference time them; the arguments come from
+// `m.i_abc_a[0]` and `[1]` (their loads are part of the count).
+
+#[inline(never)]
+extern "C" fn set_power_references_into(
+    c: &mut Controller<f32>,
+    m: &Measurements<f32>,
+    _: &mut Output<f32>,
+) {
+    let _ = black_box(c.set_power_references(m.i_abc_a[0], m.i_abc_a[1]));
+}
+
+#[inline(never)]
+extern "C" fn set_feedforward_into(
+    c: &mut Controller<f32>,
+    m: &Measurements<f32>,
+    _: &mut Output<f32>,
+) {
+    black_box(
+        c.set_feedforward(Feedforward::from_f_ff_hz(m.i_abc_a[0]))
+            .is_ok(),
+    );
+}
+
+#[inline(never)]
+extern "C" fn set_angle_into(c: &mut Controller<f32>, m: &Measurements<f32>, _: &mut Output<f32>) {
+    c.set_angle(m.i_abc_a[0]);
+}
+
+#[inline(never)]
+extern "C" fn enable_into(c: &mut Controller<f32>, _: &Measurements<f32>, _: &mut Output<f32>) {
+    c.enable();
+}
+
+#[inline(never)]
+extern "C" fn disable_into(c: &mut Controller<f32>, _: &Measurements<f32>, _: &mut Output<f32>) {
+    c.disable();
+}
+
+#[inline(never)]
+extern "C" fn reset_into(c: &mut Controller<f32>, _: &Measurements<f32>, _: &mut Output<f32>) {
+    c.reset();
 }
 
 /// SysTick counts elapsed while `f` runs once on each of `copies`.
@@ -70,6 +115,30 @@ struct Hardware {
     copies: Option<[Controller<f32>; protocol::MAX_REPEATS as usize]>,
 }
 
+impl Hardware {
+    /// SysTick counts of `f` run `repeats` times, each on its own copy of `c`.
+    fn time_fn(
+        &mut self,
+        c: &Controller<f32>,
+        f: TickFn,
+        m: &Measurements<f32>,
+        repeats: u32,
+    ) -> u32 {
+        let copies = self
+            .copies
+            .get_or_insert_with(|| core::array::from_fn(|_| c.clone()));
+        let n = (repeats as usize).min(copies.len());
+        let copies = &mut copies[..n];
+        for copy in copies.iter_mut() {
+            copy.clone_from(c);
+        }
+        let mut out = protocol::idle_output();
+        let counts = timed(f, copies, m, &mut out);
+        black_box(out);
+        counts
+    }
+}
+
 impl Bench for Hardware {
     fn calibrate(&mut self, n: u32) -> u32 {
         let start = hw::systick_now();
@@ -90,19 +159,25 @@ impl Bench for Hardware {
         tick: bool,
         repeats: u32,
     ) -> u32 {
-        let copies = self
-            .copies
-            .get_or_insert_with(|| core::array::from_fn(|_| c.clone()));
-        let n = (repeats as usize).min(copies.len());
-        let copies = &mut copies[..n];
-        for copy in copies.iter_mut() {
-            copy.clone_from(c);
-        }
         let f: TickFn = if tick { tick_into } else { hw::empty_tick };
-        let mut out = protocol::idle_output();
-        let counts = timed(f, copies, m, &mut out);
-        black_box(out);
-        counts
+        self.time_fn(c, f, m, repeats)
+    }
+
+    fn time_call(&mut self, c: &Controller<f32>, which: u32, a: f32, b: f32, repeats: u32) -> u32 {
+        let f: TickFn = match which {
+            call::SET_POWER_REFERENCES => set_power_references_into,
+            call::SET_FEEDFORWARD => set_feedforward_into,
+            call::SET_ANGLE => set_angle_into,
+            call::ENABLE => enable_into,
+            call::DISABLE => disable_into,
+            call::RESET => reset_into,
+            _ => return protocol::NO_TIMING,
+        };
+        let m = Measurements {
+            i_abc_a: [a, b, 0.0],
+            ..Default::default()
+        };
+        self.time_fn(c, f, &m, repeats)
     }
 
     fn vfp(&mut self, op: u32, a: f32, b: f32, c: f32, fpscr: u32) -> (f32, u32) {

@@ -23,6 +23,7 @@
 //! | `FP_PROBE` | op, `a`, `b`, `c`, FPSCR | result bits, FPSCR after (image only) |
 //! | `LOAD_PARAMS` | offset `k`, 6 words of [`params_words`] from `k` | 0, or 1 for a bad offset |
 //! | `CONFIGURE_LOADED` | | result (the loaded words as a [`Params`]) |
+//! | `TIME_CALL` | a [`call`], `a`, `b` | the call, SysTick counts of `R` calls |
 //!
 //! A user's own parameter set travels as [`PARAM_RECORDS`] `LOAD_PARAMS`
 //! and one `CONFIGURE_LOADED` ([`configure_params`]); the built-in sets as
@@ -86,8 +87,36 @@ pub mod op {
     pub const FP_PROBE: u32 = 12;
     pub const LOAD_PARAMS: u32 = 13;
     pub const CONFIGURE_LOADED: u32 = 14;
+    pub const TIME_CALL: u32 = 15;
     /// Reply to a request the image could not decode: `[ERROR, request op]`.
     pub const ERROR: u32 = 0xFFFF_FFFF;
+}
+
+/// The controller calls `TIME_CALL` times, each `R` times on its own copy
+/// of the controller in its present state (which the call does not change),
+/// with the arguments `a`, `b`.
+pub mod call {
+    /// `set_power_references(a, b)`.
+    pub const SET_POWER_REFERENCES: u32 = 0;
+    /// `set_feedforward(Feedforward::from_f_ff_hz(a))`.
+    pub const SET_FEEDFORWARD: u32 = 1;
+    /// `set_angle(a)`.
+    pub const SET_ANGLE: u32 = 2;
+    /// `enable()`.
+    pub const ENABLE: u32 = 3;
+    /// `disable()`.
+    pub const DISABLE: u32 = 4;
+    /// `reset()`.
+    pub const RESET: u32 = 5;
+    /// Every call, with its name.
+    pub const ALL: [(u32, &str); 6] = [
+        (SET_POWER_REFERENCES, "set_power_references"),
+        (SET_FEEDFORWARD, "set_feedforward"),
+        (SET_ANGLE, "set_angle"),
+        (ENABLE, "enable"),
+        (DISABLE, "disable"),
+        (RESET, "reset"),
+    ];
 }
 
 /// Which built-in parameter set.
@@ -436,6 +465,15 @@ pub enum Request {
     },
     /// Build the controller (disabled) from the loaded parameter words.
     ConfigureLoaded,
+    /// Time a controller call (see [`call`]) under the `TIMING` repeats.
+    TimeCall {
+        /// Which call.
+        call: u32,
+        /// First argument.
+        a: f32,
+        /// Second argument.
+        b: f32,
+    },
 }
 
 impl Request {
@@ -482,6 +520,9 @@ impl Request {
                 (op::LOAD_PARAMS, &mut [])
             }
             Request::ConfigureLoaded => (op::CONFIGURE_LOADED, &mut []),
+            Request::TimeCall { call, a, b } => {
+                (op::TIME_CALL, &mut [*call, a.to_bits(), b.to_bits()])
+            }
         };
         r[0] = code;
         r[1..=args.len()].copy_from_slice(args);
@@ -533,6 +574,11 @@ impl Request {
                 }
             }
             op::CONFIGURE_LOADED => Request::ConfigureLoaded,
+            op::TIME_CALL => Request::TimeCall {
+                call: w(1),
+                a: f(2),
+                b: f(3),
+            },
             _ => return None,
         })
     }
@@ -592,6 +638,9 @@ pub trait Bench {
     /// `Controller::tick` (`tick`) or of an empty function (`!tick`).
     fn time(&mut self, c: &Controller<f32>, m: &Measurements<f32>, tick: bool, repeats: u32)
         -> u32;
+    /// SysTick counts of `repeats` calls of `call` (see [`call`]) with
+    /// `a`, `b`, each on its own copy of `c`.
+    fn time_call(&mut self, c: &Controller<f32>, call: u32, a: f32, b: f32, repeats: u32) -> u32;
     /// One FPU instruction (`op < 16` of [`fp`]) under `fpscr`: result, FPSCR after.
     fn vfp(&mut self, op: u32, a: f32, b: f32, c: f32, fpscr: u32) -> (f32, u32);
 }
@@ -609,6 +658,9 @@ impl Bench for HostBench {
         [0; 5]
     }
     fn time(&mut self, _: &Controller<f32>, _: &Measurements<f32>, _: bool, _: u32) -> u32 {
+        NO_TIMING
+    }
+    fn time_call(&mut self, _: &Controller<f32>, _: u32, _: f32, _: f32, _: u32) -> u32 {
         NO_TIMING
     }
     fn vfp(&mut self, op: u32, a: f32, b: f32, c: f32, _: u32) -> (f32, u32) {
@@ -758,6 +810,15 @@ impl<B: Bench> Machine<B> {
                 let w = output_words(&out);
                 reply(op::TICK, &[w[0], w[1], w[2], w[3], w[4], w[5], counts])
             }
+            Request::TimeCall { call, a, b } => {
+                let counts = match &self.controller {
+                    Some(c) if self.repeats > 0 => {
+                        self.bench.time_call(c, call, a, b, self.repeats)
+                    }
+                    _ => NO_TIMING,
+                };
+                reply(op::TIME_CALL, &[call, counts])
+            }
             Request::FpProbe { op, a, b, c, fpscr } => {
                 let (r, after) = if op < 16 {
                     self.bench.vfp(op, a, b, c, fpscr)
@@ -811,7 +872,7 @@ pub fn comparable(r: &Record) -> Record {
     let mut r = *r;
     match r[0] {
         op::INFO => r[2..].fill(0),
-        op::CALIBRATE | op::TIMING | op::FP_PROBE => r[2] = 0,
+        op::CALIBRATE | op::TIMING | op::FP_PROBE | op::TIME_CALL => r[2] = 0,
         op::TICK => r[7] = 0,
         _ => {}
     }
