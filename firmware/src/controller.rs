@@ -277,6 +277,17 @@ impl<T: Real> Controller<T> {
     }
 
     /// Sets the power references `P_r`, `Q_r` \[pu\], each within `[-2, 2]`.
+    /// They apply from the next tick, as a step (ramp them from the caller);
+    /// a refused value changes neither.
+    ///
+    /// ```
+    /// use gfm_firmware::{Controller, Param, Params, TABLE_II_5KW};
+    /// let mut c = Controller::<f32>::new(&Params::from_f64(&TABLE_II_5KW)).unwrap();
+    /// c.set_power_references(0.5, -0.1).unwrap();
+    /// let e = c.set_power_references(2.5, 0.0).unwrap_err();
+    /// assert_eq!(e.param, Param::PRef);
+    /// assert_eq!(c.power_references(), (0.5, -0.1));
+    /// ```
     pub fn set_power_references(&mut self, p_r_pu: T, q_r_pu: T) -> Result<(), ParamError> {
         let check = |param, v: T| {
             if !v.is_finite() {
@@ -307,7 +318,23 @@ impl<T: Real> Controller<T> {
 
     /// Changes the voltage feedforward while running. For the IMC design the
     /// VA coefficients, which depend on `f_ff`, are recomputed too; all
-    /// states are kept, so the transfer is bumpless. No heap, bounded time.
+    /// states are kept, so the transfer is bumpless. No heap, bounded time
+    /// (185-274 instructions on a Cortex-M4F, `docs/embedding.md`).
+    ///
+    /// ```
+    /// use gfm_firmware::{Controller, Feedforward, Measurements, Params, TABLE_I};
+    /// let mut c = Controller::<f32>::new(&Params::from_f64(&TABLE_I)).unwrap();
+    /// c.enable();
+    /// let m = Measurements { i_abc_a: [0.0; 3], v_abc_v: [326e3, -163e3, -163e3], v_dc_v: 800e3 };
+    /// c.tick(&m);
+    /// let state = c.state().clone();
+    /// c.set_feedforward(Feedforward::LowPass { f_ff_hz: 1500.0 }).unwrap();
+    /// // Bumpless: new coefficients, the same states.
+    /// assert_eq!(c.design().feedforward, Feedforward::LowPass { f_ff_hz: 1500.0 });
+    /// assert_eq!(c.state(), &state);
+    /// // At or above Nyquist (2 kHz for Table I's 4 kHz) it is refused.
+    /// assert!(c.set_feedforward(Feedforward::LowPass { f_ff_hz: 2000.0 }).is_err());
+    /// ```
     pub fn set_feedforward(&mut self, feedforward: Feedforward<T>) -> Result<(), ParamError> {
         let ff = Params::check_feedforward(feedforward, T::one() / self.design.ts_s)?;
         self.design.feedforward = ff;
