@@ -313,6 +313,24 @@ fn check_coverage(set: &str, cov: &Coverage) {
 
 const SETS: [&str; 3] = ["table-ii-5kw", "table-i", "user"];
 
+/// The warnings every build of the C program is clean of.
+const C_FLAGS: [&str; 6] = [
+    "-std=c99",
+    "-O2",
+    "-Wall",
+    "-Wextra",
+    "-Wpedantic",
+    "-Werror",
+];
+
+/// Runs the program (`transcript_of(set)`) for every set and replays it.
+fn check_every_set(transcript_of: impl Fn(&str) -> String) {
+    for set in SETS {
+        let cov = replay(&transcript_of(set), TICKS);
+        check_coverage(set, &cov);
+    }
+}
+
 #[test]
 fn host_c_program_matches_rust_tick_bit_for_bit() {
     if !require(&["cc"]) {
@@ -321,25 +339,14 @@ fn host_c_program_matches_rust_tick_bit_for_bit() {
     let lib = cargo_build_staticlib(None);
     let exe = out_dir().join("gfm_closed_loop");
     run(Command::new("cc")
-        .args([
-            "-std=c99",
-            "-O2",
-            "-Wall",
-            "-Wextra",
-            "-Wpedantic",
-            "-Werror",
-            "-I",
-        ])
+        .args(C_FLAGS)
+        .arg("-I")
         .arg(crate_dir().join("include"))
         .arg(crate_dir().join("c/gfm_closed_loop.c"))
         .arg(&lib)
         .args(["-lm", "-lpthread", "-ldl", "-o"])
         .arg(&exe));
-    for set in SETS {
-        let transcript = run(Command::new(&exe).args([set, &TICKS.to_string()]));
-        let cov = replay(&transcript, TICKS);
-        check_coverage(set, &cov);
-    }
+    check_every_set(|set| run(Command::new(&exe).args([set, &TICKS.to_string()])));
 }
 
 #[test]
@@ -351,14 +358,7 @@ fn cross_compiled_c_program_on_qemu_cortex_m4f_matches_rust_tick_bit_for_bit() {
     let elf = out_dir().join("gfm_closed_loop-mps2-an386.elf");
     let board = crate_dir().join("c/mps2-an386");
     run(Command::new("arm-none-eabi-gcc")
-        .args([
-            "-std=c99",
-            "-O2",
-            "-Wall",
-            "-Wextra",
-            "-Wpedantic",
-            "-Werror",
-        ])
+        .args(C_FLAGS)
         .args([
             "-mcpu=cortex-m4",
             "-mthumb",
@@ -379,16 +379,14 @@ fn cross_compiled_c_program_on_qemu_cortex_m4f_matches_rust_tick_bit_for_bit() {
         .arg(&lib)
         .args(["-lm", "-o"])
         .arg(&elf));
-    for set in SETS {
-        let transcript = run(Command::new("qemu-system-arm")
+    check_every_set(|set| {
+        run(Command::new("qemu-system-arm")
             .args(["-machine", "mps2-an386", "-cpu", "cortex-m4", "-nographic"])
             .args(["-monitor", "none", "-semihosting-config"])
             .arg(format!(
                 "enable=on,target=native,arg=gfm_closed_loop,arg={set},arg={TICKS}"
             ))
             .arg("-kernel")
-            .arg(&elf));
-        let cov = replay(&transcript, TICKS);
-        check_coverage(set, &cov);
-    }
+            .arg(&elf))
+    });
 }
