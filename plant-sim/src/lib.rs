@@ -2,6 +2,7 @@
 
 pub mod admittance;
 pub mod analysis;
+pub mod columnar;
 pub mod engine;
 pub mod envelope;
 pub mod figures;
@@ -9,3 +10,4 @@ pub mod output;
 pub mod plant;
 pub mod plot;
 pub mod scenario;
+pub mod sweep;

@@ -52,6 +52,15 @@ enum Command {
     /// Small-signal stability of a scenario: eigenvalues of the linearised
     /// loop and the generalized Nyquist criterion (eq. Lm).
     Stability(commands::stability::StabilityArgs),
+    /// Sweep a base scenario over axes of any key path (lists, linear or log
+    /// ranges; product or zip), in parallel: per case the eigenvalue verdict
+    /// and max |z|, the dominant mode, the Nyquist verdict and distance, the
+    /// minimum of lambda_min over a band, optionally the time-domain verdict;
+    /// a CSV table and, for two axes, a stability map.
+    Sweep(commands::sweep::SweepArgs),
+    /// Join the CSV outputs of `sweep --shard K/N` into the table the
+    /// unsharded sweep writes.
+    Merge(commands::sweep::MergeArgs),
     /// Regenerate the paper's figures (Sections III–V) as PNG, SVG and CSV,
     /// with an index.md of the claims they check.
     Reproduce(commands::reproduce::ReproduceArgs),
@@ -69,5 +78,7 @@ fn main() -> ExitCode {
         Command::Stability(args) => commands::stability::main(&args),
         Command::Reproduce(args) => commands::reproduce::main(&args),
         Command::RideThroughMap(args) => commands::ride_through_map::main(&args),
+        Command::Sweep(args) => commands::sweep::main(&args),
+        Command::Merge(args) => commands::sweep::merge(&args),
     }
 }

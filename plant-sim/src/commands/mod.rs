@@ -11,6 +11,7 @@ pub mod reproduce;
 pub mod ride_through_map;
 pub mod run;
 pub mod stability;
+pub mod sweep;
 
 use plant_sim::scenario::Override;
 use std::process::ExitCode;

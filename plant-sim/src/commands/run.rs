@@ -3,6 +3,7 @@
 use super::{fail, EXIT_BAD_INPUT, EXIT_FAILED};
 use gfm_firmware::Real;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use plant_sim::columnar::ParquetWriter;
 use plant_sim::engine::summary::{Summary, SummaryBuilder};
 use plant_sim::engine::trace::Trace;
 use plant_sim::engine::{Engine, EngineError};
@@ -48,6 +49,11 @@ pub struct RunArgs {
     #[arg(long, value_name = "S")]
     pub duration: Option<f64>,
 
+    /// Format of the time series: csv (NAME.csv) or parquet (NAME.parquet,
+    /// the same columns; numbers as DOUBLE, status as a string).
+    #[arg(long, value_enum, default_value = "csv")]
+    pub format: Format,
+
     /// Print exactly one JSON object on stdout instead of the text summary:
     /// {"scenario", "ticks", "segments": [{"t_start_s", "t_end_s", "stable",
     /// "dominant_hz", "growth_per_s", ...}], "final": {"p_pu", "q_pu", ...}, ...}.
@@ -75,6 +81,18 @@ pub struct RunArgs {
     pub plot: bool,
 }
 
+/// Opens the time series' file.
+type OpenSink = fn(&Path) -> std::io::Result<Box<dyn SampleSink>>;
+
+/// The time series' file format.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Format {
+    /// Comma-separated text with a header row.
+    Csv,
+    /// Apache Parquet (pandas, polars, R read it natively).
+    Parquet,
+}
+
 /// Runs the subcommand; returns the exit code.
 pub fn main(args: &RunArgs) -> ExitCode {
     let scenario = match Scenario::load_with(&args.scenario, &args.set) {
@@ -98,9 +116,13 @@ pub fn main(args: &RunArgs) -> ExitCode {
         );
     }
 
-    let csv = args.out.join(format!("{}.csv", scenario.name));
-    let sink = match csv_file(&csv) {
-        Ok(w) => Box::new(w),
+    let (ext, open): (_, OpenSink) = match args.format {
+        Format::Csv => ("csv", |p| Ok(Box::new(csv_file(p)?))),
+        Format::Parquet => ("parquet", |p| Ok(Box::new(ParquetWriter::create(p)?))),
+    };
+    let csv = args.out.join(format!("{}.{ext}", scenario.name));
+    let sink = match open(&csv) {
+        Ok(w) => w,
         Err(e) => return fail(EXIT_FAILED, format!("{}: {e}", csv.display())),
     };
     let started = Instant::now();

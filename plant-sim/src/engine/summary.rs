@@ -38,9 +38,9 @@
 //!    not stable, whatever the fitted rate (near zero for a limit cycle).
 //! 3. **Trip.** A segment that ends in a controller trip is not stable.
 //!
-//! A segment longer than [`MAX_SEGMENT_TICKS`] periods is analysed over its
-//! first [`MAX_SEGMENT_TICKS`] periods (`fit_end_s` tells where the fitted
-//! window ends); the segment still reports its whole span.
+//! A segment longer than [`segment_window_ticks`] periods (10 s, at most
+//! `2^18` periods) is analysed over its first ones (`fit_end_s` tells where
+//! the fitted window ends); the segment still reports its whole span.
 //!
 //! An estimator failure (a segment too short) gives `stable = null` and
 //! `error`.
@@ -169,12 +169,23 @@ impl Summary {
     }
 }
 
-/// Periods of a segment that the analysis keeps: the first `2^18` (65 s at
-/// 4 kHz, 5.2 s at 50 kHz). A segment holds one regime, excited by the event
-/// that starts it, so its beginning carries the verdict; bounding it bounds
-/// the memory of a run of any length (about 33 B per kept period, plus the
-/// estimator's working copy).
+/// Most periods of a segment that the analysis keeps: `2^18` (5.2 s at
+/// 50 kHz).
 pub const MAX_SEGMENT_TICKS: usize = 1 << 18;
+
+/// Longest stretch of a segment that the analysis keeps \[s\].
+pub const MAX_SEGMENT_S: f64 = 10.0;
+
+/// The periods of a segment the analysis keeps at the control period
+/// `ts_s`: its first [`MAX_SEGMENT_S`], at most [`MAX_SEGMENT_TICKS`]
+/// (10 s at 4 kHz, 5.2 s at 50 kHz). A segment holds one regime, excited by
+/// the event that starts it, so its beginning carries the verdict; bounding
+/// it bounds the memory of a run of any length (33 B per kept period, plus
+/// the estimator's working copies, which grow with the samples left after
+/// its decimation to about 2.5 kHz).
+pub fn segment_window_ticks(ts_s: f64) -> usize {
+    ((MAX_SEGMENT_S / ts_s).round() as usize).clamp(1, MAX_SEGMENT_TICKS)
+}
 
 /// Where a segment starts: its time, first tick and event label.
 #[derive(Clone, Debug, PartialEq)]
@@ -194,7 +205,7 @@ struct Open {
 
 /// The summary as a running accumulator: [`push`](Self::push) every period
 /// of a run as it goes, [`finish`](Self::finish) at the end. It holds the
-/// segment being recorded (at most [`MAX_SEGMENT_TICKS`] periods) and the
+/// segment being recorded (at most [`segment_window_ticks`] periods) and the
 /// last [`FINAL_WINDOW_S`] of `P`, `Q`, so its memory does not grow with the
 /// run; each segment is analysed as soon as it ends.
 #[derive(Clone, Debug)]
@@ -213,6 +224,7 @@ pub struct SummaryBuilder {
     stopped: bool,
     fault: Option<FaultRecord>,
     first_limiting_s: Option<f64>,
+    window: usize,
     tail_len: usize,
     tail_pq: VecDeque<(f64, f64)>,
     refs_pq: (f64, f64),
@@ -264,6 +276,7 @@ impl SummaryBuilder {
             stopped: false,
             fault: None,
             first_limiting_s: None,
+            window: segment_window_ticks(ts),
             tail_len,
             tail_pq: VecDeque::with_capacity(tail_len),
             refs_pq: (0.0, 0.0),
@@ -300,7 +313,7 @@ impl SummaryBuilder {
         if !self.stopped {
             self.advance(k, None);
             if let Some(open) = &mut self.open {
-                if open.record.len() < MAX_SEGMENT_TICKS {
+                if open.record.len() < self.window {
                     open.record.push(s);
                 }
             }

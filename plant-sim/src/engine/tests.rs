@@ -315,7 +315,7 @@ fn streamed_summary_equals_the_summary_of_the_recorded_trace() {
 #[test]
 fn a_segment_longer_than_the_window_is_analysed_over_its_first_periods() {
     let s = scenario("sim-imc-ff50");
-    let window_s = summary::MAX_SEGMENT_TICKS as f64 * s.ts_s();
+    let window_s = summary::segment_window_ticks(s.ts_s()) as f64 * s.ts_s();
     let s = s.with_duration(window_s + 10.0).unwrap();
     let (summary, _) = streamed_and_recorded(&s);
     let last = summary.segments.last().unwrap();

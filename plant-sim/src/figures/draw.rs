@@ -27,6 +27,9 @@ use plotters::style::FontStyle;
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 
+mod map;
+pub use map::draw_map;
+
 fn err<E: std::fmt::Debug>(e: E) -> PlotError {
     PlotError(format!("{e:?}"))
 }
