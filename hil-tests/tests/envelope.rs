@@ -115,12 +115,18 @@ fn run(env: &Envelope, cases: &[Case]) -> Vec<RowResult> {
         let scenario = env.scenario(c).unwrap_or_else(|e| panic!("{name}: {e}"));
         match run_envelope_row(&name, scenario, &ENVELOPE_CRITERIA) {
             Some(r) => rows.push(r),
-            None => skipped.push(name),
+            None => {
+                // Listed per operating point: design/grid/P..-Q..
+                let op = name.rsplit_once('/').map_or(name.as_str(), |(op, _)| op);
+                if skipped.last().is_none_or(|s: &String| s != op) {
+                    skipped.push(op.to_owned());
+                }
+            }
         }
     }
     if !skipped.is_empty() {
         println!(
-            "skipped, steady state itself limited ({}): {}",
+            "skipped, steady state itself limited ({} operating points): {}",
             skipped.len(),
             skipped.join(", ")
         );

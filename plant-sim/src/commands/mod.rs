@@ -13,7 +13,9 @@ pub mod run;
 pub mod stability;
 pub mod sweep;
 
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use plant_sim::scenario::Override;
+use std::io::IsTerminal;
 use std::process::ExitCode;
 
 /// clap's parser of `--set KEY=VALUE`.
@@ -30,4 +32,17 @@ pub const EXIT_FAILED: u8 = 1;
 pub fn fail(code: u8, msg: impl std::fmt::Display) -> ExitCode {
     eprintln!("error: {msg}");
     ExitCode::from(code)
+}
+
+/// A progress bar of `len` steps with `template` (indicatif's), drawn on
+/// stderr when it is a terminal, hidden otherwise.
+pub fn progress_bar(len: u64, template: &str) -> ProgressBar {
+    let bar = ProgressBar::with_draw_target(Some(len), ProgressDrawTarget::hidden());
+    if std::io::stderr().is_terminal() {
+        bar.set_draw_target(ProgressDrawTarget::stderr());
+    }
+    bar.set_style(
+        ProgressStyle::with_template(template).unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar
 }

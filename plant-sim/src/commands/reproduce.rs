@@ -1,12 +1,10 @@
 //! `plant-sim reproduce`: every figure of the paper's Sections III–V that
 //! the simulator can make, as PNG, SVG and CSV, and `index.md`.
 
-use super::{fail, EXIT_BAD_INPUT, EXIT_FAILED};
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use super::{fail, progress_bar, EXIT_BAD_INPUT, EXIT_FAILED};
 use plant_sim::figures::index::{index_md, Made};
 use plant_sim::figures::{self, Figure, Inputs, Size, ALL};
 use rayon::prelude::*;
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -142,14 +140,9 @@ pub fn main(args: &ReproduceArgs) -> ExitCode {
         .copied()
         .collect();
 
-    let bar =
-        ProgressBar::with_draw_target(Some(chosen.len() as u64), ProgressDrawTarget::hidden());
-    if std::io::stderr().is_terminal() {
-        bar.set_draw_target(ProgressDrawTarget::stderr());
-    }
-    bar.set_style(
-        ProgressStyle::with_template("reproduce [{elapsed_precise}] {wide_bar} {pos}/{len} {msg}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    let bar = progress_bar(
+        chosen.len() as u64,
+        "reproduce [{elapsed_precise}] {wide_bar} {pos}/{len} {msg}",
     );
     let results: Vec<Result<Done, String>> = chosen
         .par_iter()

@@ -1,13 +1,11 @@
 //! `plant-sim ride-through-map`: every case of the ride-through envelope,
 //! run in parallel, as one figure and one CSV per VA design and grid.
 
-use super::{fail, EXIT_BAD_INPUT, EXIT_FAILED};
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use super::{fail, progress_bar, EXIT_BAD_INPUT, EXIT_FAILED};
 use plant_sim::envelope::{run_case, CaseResult, Envelope, Outcome, CRITERIA};
 use plant_sim::figures::draw::{draw_outcome_map, OutcomeMap};
 use rayon::prelude::*;
 use std::fmt::Write as _;
-use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -128,15 +126,9 @@ pub fn main(args: &RideThroughMapArgs) -> ExitCode {
         return fail(EXIT_FAILED, format!("{}: {e}", args.out.display()));
     }
 
-    let bar = ProgressBar::with_draw_target(Some(cases.len() as u64), ProgressDrawTarget::hidden());
-    if std::io::stderr().is_terminal() {
-        bar.set_draw_target(ProgressDrawTarget::stderr());
-    }
-    bar.set_style(
-        ProgressStyle::with_template(
-            "ride-through-map [{elapsed_precise}] {wide_bar} {pos}/{len} cases, ETA {eta} {msg}",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    let bar = progress_bar(
+        cases.len() as u64,
+        "ride-through-map [{elapsed_precise}] {wide_bar} {pos}/{len} cases, ETA {eta} {msg}",
     );
     let results: Vec<Result<CaseResult, String>> = cases
         .par_iter()

@@ -458,7 +458,11 @@ impl<T: Real> Engine<T> {
                 self.frame_theta_rad += self.frame_omega_rad_s * self.ts_s;
             }
         }
-        self.slips.update(self.frame_theta_rad - theta_source);
+        if out.gates_enabled {
+            // A blocked converter has no synchronism to lose: its frame only
+            // coasts until the controller synchronises again.
+            self.slips.update(self.frame_theta_rad - theta_source);
+        }
         self.last_m = m;
         self.last_out = out;
         self.k += 1;
@@ -512,7 +516,9 @@ impl<T: Real> Engine<T> {
     }
 
     /// How many times the angle from the grid source to the controller's
-    /// frame has passed through +-180 deg (pole slips), so far.
+    /// frame has passed through +-180 deg (pole slips), so far, counted
+    /// while the gates are enabled (across a trip the angle is unwrapped
+    /// the short way from the last enabled period).
     pub fn pole_slips(&self) -> u64 {
         self.slips.count()
     }
