@@ -688,7 +688,9 @@ impl<T: Real> Engine<T> {
     /// [module docs](self#blocked-converter)): the plant is linear, so the
     /// converter current at the end of the period is affine in the held
     /// voltage, `i(e) = i_0 + G e` (alpha-beta); three trial steps of copies
-    /// of the plant give `i_0` and `G`, and `e = -G^-1 i_0`.
+    /// of the plant give `i_0` and `G`, and `e = -G^-1 i_0`. The trial
+    /// voltages are one base voltage, so that the differences that give `G`
+    /// are of the size of `i_0` and keep its precision.
     #[cold]
     fn blocked_voltage(&self) -> [f64; 3] {
         let end_current = |e_ab: Complex<f64>| {
@@ -696,9 +698,10 @@ impl<T: Real> Engine<T> {
             p.step(inv_clarke(e_ab));
             clarke(&p.true_state().i_abc_a)
         };
+        let trial_v = self.v_base_v;
         let i0 = end_current(Complex::new(0.0, 0.0));
-        let g_a = end_current(Complex::new(1.0, 0.0)) - i0;
-        let g_b = end_current(Complex::new(0.0, 1.0)) - i0;
+        let g_a = (end_current(Complex::new(trial_v, 0.0)) - i0) * (1.0 / trial_v);
+        let g_b = (end_current(Complex::new(0.0, trial_v)) - i0) * (1.0 / trial_v);
         // Solve [g_a g_b] (e_a, e_b)^T = -i0 by Cramer's rule.
         let det = g_a.re * g_b.im - g_b.re * g_a.im;
         if !(det.is_finite() && det.abs() > 0.0) {
