@@ -28,6 +28,16 @@ pub const EXIT_BAD_INPUT: u8 = 2;
 /// The work itself failed.
 pub const EXIT_FAILED: u8 = 1;
 
+/// Creates the output directory `dir`; the exit code on failure.
+pub fn create_out_dir(dir: &std::path::Path) -> Result<(), ExitCode> {
+    std::fs::create_dir_all(dir).map_err(|e| {
+        fail(
+            EXIT_FAILED,
+            format!("{}: cannot create the output directory: {e}", dir.display()),
+        )
+    })
+}
+
 /// Prints `msg` on stderr and returns `code`.
 pub fn fail(code: u8, msg: impl std::fmt::Display) -> ExitCode {
     eprintln!("error: {msg}");

@@ -121,14 +121,8 @@ pub fn main(args: &ReproduceArgs) -> ExitCode {
             ),
         );
     }
-    if let Err(e) = std::fs::create_dir_all(&args.out) {
-        return fail(
-            EXIT_FAILED,
-            format!(
-                "{}: cannot create the output directory: {e}",
-                args.out.display()
-            ),
-        );
+    if let Err(code) = super::create_out_dir(&args.out) {
+        return code;
     }
     let inputs = Inputs {
         params_dir: args.params.clone(),

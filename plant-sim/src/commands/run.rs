@@ -106,14 +106,8 @@ pub fn main(args: &RunArgs) -> ExitCode {
         },
         None => scenario,
     };
-    if let Err(e) = std::fs::create_dir_all(&args.out) {
-        return fail(
-            EXIT_FAILED,
-            format!(
-                "{}: cannot create the output directory: {e}",
-                args.out.display()
-            ),
-        );
+    if let Err(code) = super::create_out_dir(&args.out) {
+        return code;
     }
 
     let (ext, open): (_, OpenSink) = match args.format {

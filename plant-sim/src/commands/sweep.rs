@@ -57,14 +57,8 @@ pub fn main(args: &SweepArgs) -> ExitCode {
         Ok(s) => s,
         Err(e) => return fail(EXIT_BAD_INPUT, e),
     };
-    if let Err(e) = std::fs::create_dir_all(&args.out) {
-        return fail(
-            EXIT_FAILED,
-            format!(
-                "{}: cannot create the output directory: {e}",
-                args.out.display()
-            ),
-        );
+    if let Err(code) = super::create_out_dir(&args.out) {
+        return code;
     }
     if let Some(n) = args.jobs {
         // Only fails if the global pool was built already: it keeps its size.

@@ -153,6 +153,14 @@ impl StatusCode {
         }
     }
 
+    /// Whether the controller limited its current or voltage reference.
+    pub fn is_limiting(self) -> bool {
+        matches!(
+            self,
+            StatusCode::LimitingCurrent | StatusCode::LimitingVoltage | StatusCode::LimitingBoth
+        )
+    }
+
     /// Whether the controller computed this tick (running or limiting).
     pub fn is_active(self) -> bool {
         matches!(

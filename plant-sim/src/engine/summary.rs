@@ -301,11 +301,7 @@ impl SummaryBuilder {
                     self.stopped = true;
                 }
             }
-            StatusCode::LimitingCurrent
-            | StatusCode::LimitingVoltage
-            | StatusCode::LimitingBoth
-                if self.first_limiting_s.is_none() =>
-            {
+            status if status.is_limiting() && self.first_limiting_s.is_none() => {
                 self.first_limiting_s = Some(s.t_s);
             }
             _ => {}

@@ -43,10 +43,7 @@ impl DqRecord {
         self.v_q.push(s.v_dq_pu[1]);
         self.p.push(s.p_pu);
         self.q.push(s.q_pu);
-        self.limiting.push(matches!(
-            s.status,
-            StatusCode::LimitingCurrent | StatusCode::LimitingVoltage | StatusCode::LimitingBoth
-        ));
+        self.limiting.push(s.status.is_limiting());
     }
 }
 
@@ -122,11 +119,7 @@ impl Trace {
             StatusCode::Fault(fault) if self.fault.is_none() => {
                 self.fault = Some(FaultRecord { t_s: s.t_s, fault });
             }
-            StatusCode::LimitingCurrent
-            | StatusCode::LimitingVoltage
-            | StatusCode::LimitingBoth
-                if self.first_limiting_s.is_none() =>
-            {
+            status if status.is_limiting() && self.first_limiting_s.is_none() => {
                 self.first_limiting_s = Some(s.t_s);
             }
             _ => {}
