@@ -281,9 +281,29 @@ pub struct ParamError {
     pub reason: Reason,
 }
 
+/// `x` as written in a message: plainly, or in scientific notation when
+/// plain digits would be many (`1e300`, not 301 digits).
+struct Num(f64);
+
+impl fmt::Display for Num {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let a = self.0.abs();
+        if a.is_finite() && a != 0.0 && !(1e-4..1e7).contains(&a) {
+            write!(f, "{:e}", self.0)
+        } else {
+            write!(f, "{}", self.0)
+        }
+    }
+}
+
 impl fmt::Display for ParamError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "parameter `{}` = {}: ", self.param.name(), self.value)?;
+        write!(
+            f,
+            "parameter `{}` = {}: ",
+            self.param.name(),
+            Num(self.value)
+        )?;
         match self.reason {
             Reason::NotFinite => write!(f, "must be a finite number"),
             Reason::NotPositive => write!(f, "must be positive"),
@@ -298,7 +318,9 @@ impl fmt::Display for ParamError {
                 "too fast for the sampling rate: at most f_s/9 = {max_hz} Hz keeps 30 deg of \
                  phase margin with the 1.5 T_s control delay"
             ),
-            Reason::OutOfRange { min, max } => write!(f, "must lie in [{min}, {max}]"),
+            Reason::OutOfRange { min, max } => {
+                write!(f, "must lie in [{}, {}]", Num(min), Num(max))
+            }
         }
     }
 }

@@ -516,6 +516,43 @@ const fn bad(
 }
 
 const SCENARIO_CASES: &[ScenarioCase] = &[
+    // Absurd magnitudes (issue 9), refused at load with the field and the bound.
+    bad(
+        "s-base-1e300.toml",
+        Invalid,
+        Some("converter.s_base_va"),
+        "must lie in [100, 1e10]",
+    ),
+    bad(
+        "v-base-1e300.toml",
+        Invalid,
+        Some("converter.v_base_ll_rms_v"),
+        "must lie in [10, 1000000]",
+    ),
+    bad(
+        "f-s-1e300.toml",
+        Invalid,
+        Some("converter.f_s_hz"),
+        "must lie in [500, 1000000]",
+    ),
+    bad(
+        "l-f-1e4.toml",
+        Invalid,
+        Some("converter.l_f_pu"),
+        "must lie in [0.005, 1]",
+    ),
+    bad(
+        "event-l-g-1e300.toml",
+        Invalid,
+        Some("events[0].l_g_h"),
+        "must be at most 100 pu",
+    ),
+    bad(
+        "grid-l-g-1e300.toml",
+        Invalid,
+        Some("grid.l_g_h"),
+        "must be at most 100 pu",
+    ),
     // Malformed TOML and wrong types.
     bad(
         "malformed-toml.toml",

@@ -9,5 +9,6 @@ pub mod figures;
 pub mod output;
 pub mod plant;
 pub mod plot;
+pub mod resources;
 pub mod scenario;
 pub mod sweep;

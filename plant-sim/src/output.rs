@@ -153,6 +153,7 @@ pub fn summary_text(summary: &Summary) -> String {
         short(summary.tau_d_s * 1e6),
         summary.controller_float
     );
+    s.push_str(&warnings_text(&summary.warnings));
     s.push_str(
         "  segment [s]          verdict    f_dq [Hz]  growth [1/s]  amplitude [pu]  event\n",
     );
@@ -191,6 +192,31 @@ pub fn summary_text(summary: &Summary) -> String {
         "  final (mean of the last 0.1 s): P = {:.4} pu (P_r = {}), Q = {:.4} pu (Q_r = {})\n",
         f.p_pu, f.p_r_pu, f.q_pu, f.q_r_pu
     ));
+    s
+}
+
+/// The warnings as a block framed so that no one misses it (empty when
+/// there are none).
+pub fn warnings_text(warnings: &[crate::engine::summary::Warning]) -> String {
+    if warnings.is_empty() {
+        return String::new();
+    }
+    let rule = "!".repeat(78);
+    let mut s = format!(
+        "{rule}\n!! {} WARNING{}: the result is not what the scenario asked for\n",
+        warnings.len(),
+        if warnings.len() == 1 { "" } else { "S" }
+    );
+    for w in warnings {
+        s.push_str(&format!(
+            "!! [{}] at {} s:\n!!     {}\n",
+            w.kind,
+            short(w.t_s),
+            w.message
+        ));
+    }
+    s.push_str(&rule);
+    s.push('\n');
     s
 }
 

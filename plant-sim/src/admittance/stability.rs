@@ -29,8 +29,7 @@ use crate::analysis::nyquist::{
     determinant_nyquist_adaptive, AdaptiveOptions, NyquistDeterminant, NyquistVerdict,
     NyquistWarning,
 };
-use crate::engine::summary::{summarise, Summary};
-use crate::engine::trace::Trace;
+use crate::engine::summary::{Summary, SummaryBuilder};
 use crate::engine::Engine;
 use crate::scenario::{Action, Scenario};
 use gfm_firmware::Feedforward;
@@ -229,16 +228,15 @@ pub fn feedforward_at(scenario: &Scenario, t_s: f64) -> Feedforward<f64> {
 /// The time-domain verdict: `scenario` run by the engine (controller in
 /// `f32` unless `double`), summarised per segment.
 pub fn time_domain(scenario: &Scenario, double: bool) -> Result<Summary, LoopError> {
-    fn run<T: gfm_firmware::Real>(s: &Scenario) -> Result<Trace, LoopError> {
+    fn run<T: gfm_firmware::Real>(s: &Scenario, float: &str) -> Result<Summary, LoopError> {
         let mut e = Engine::<T>::new(s)?;
-        let mut trace = Trace::new(s.ts_s(), 1_000_000, e.ticks_total());
-        e.run(|e| trace.record(e))?;
-        Ok(trace)
+        let mut summary = SummaryBuilder::new(s, float);
+        e.run(|e| summary.push(&e.sample()))?;
+        Ok(summary.finish())
     }
-    let (trace, float) = if double {
-        (run::<f64>(scenario)?, "f64")
+    if double {
+        run::<f64>(scenario, "f64")
     } else {
-        (run::<f32>(scenario)?, "f32")
-    };
-    Ok(summarise(scenario, &trace, float))
+        run::<f32>(scenario, "f32")
+    }
 }

@@ -74,6 +74,11 @@ pub struct RunArgs {
     #[arg(long = "f64")]
     pub double: bool,
 
+    /// Refuse a run whose CSV would be larger than this many GiB (the
+    /// estimate is printed; use --decimate to keep fewer periods).
+    #[arg(long, value_name = "GIB", default_value_t = 50.0)]
+    pub max_output_gib: f64,
+
     /// Also draw the dq currents and PCC voltages (two stacked panels, pu,
     /// events marked) over the whole run and zoomed on the first unstable
     /// interval, as PNG and SVG.
@@ -106,6 +111,9 @@ pub fn main(args: &RunArgs) -> ExitCode {
         },
         None => scenario,
     };
+    if let Err(e) = check_resources(&scenario, args) {
+        return fail(EXIT_BAD_INPUT, format!("{}: {e}", scenario.file.display()));
+    }
     if let Err(code) = super::create_out_dir(&args.out) {
         return code;
     }
@@ -170,6 +178,48 @@ pub fn main(args: &RunArgs) -> ExitCode {
         );
     }
     ExitCode::SUCCESS
+}
+
+/// Bytes per CSV row, a generous estimate (24 numbers of up to 20
+/// characters, the status, the separators).
+const CSV_ROW_BYTES: u64 = 24 * 21 + 30;
+
+const GIB: f64 = (1u64 << 30) as f64;
+
+/// Refuses, before anything is written, a run whose output would not fit:
+/// its CSV above `--max-output-gib`, or (with `--plot`, which keeps the
+/// run in memory for the figures) a trace larger than the memory available.
+/// The run itself streams: without `--plot` it holds only the summary's
+/// bounded accumulators, whatever its length.
+fn check_resources(scenario: &Scenario, args: &RunArgs) -> Result<(), String> {
+    let ticks = scenario.ticks();
+    let rows = ticks / args.decimate + 1;
+    let csv_gib = rows as f64 * CSV_ROW_BYTES as f64 / GIB;
+    if csv_gib.is_nan() || csv_gib > args.max_output_gib || args.max_output_gib.is_nan() {
+        return Err(format!(
+            "run.duration_s = {} s is {ticks} control periods: the CSV would be about {csv_gib:.3e} GiB \
+             ({rows} rows), above --max-output-gib {}; keep fewer rows with --decimate N, or shorten the run",
+            scenario.duration_s, args.max_output_gib
+        ));
+    }
+    if args.plot {
+        let need = Trace::bytes_for(ticks, args.decimate) as f64;
+        let have = plant_sim::resources::available_memory_bytes();
+        if have.is_some_and(|have| need > 0.8 * have as f64) || need > 1e15 {
+            return Err(format!(
+                "run.duration_s = {} s with --plot keeps every period in memory for the figures: \
+                 about {:.3e} GiB, more than the {} available; run without --plot (the CSV is \
+                 streamed), or shorten the run",
+                scenario.duration_s,
+                need / GIB,
+                have.map_or("memory".to_owned(), |h| format!(
+                    "{:.1} GiB",
+                    h as f64 / GIB
+                )),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Why a run stopped.

@@ -43,7 +43,8 @@ Example:
 \"nyquist\": {\"encirclements_cw\", \"open_loop_rhp_poles\", \"closed_loop_rhp_poles\",
 \"verdict\", \"min_distance_to_critical\", \"f_closest_hz\", \"warnings\"}, \"agree\"}],
 \"time_domain\" (with --time-domain): [{\"t_start_s\", \"t_end_s\", \"f_ff_hz\", \"stable\",
-\"dominant_hz\", \"growth_per_s\"}], \"all_agree\"}.
+\"dominant_hz\", \"growth_per_s\"}], \"time_domain_warnings\", \"all_agree\"} (all_agree is null when
+the time domain analysed no segment to compare, e.g. it tripped before settle_s).
 
 Exit status: 0 done (whatever the verdict), 1 the analysis failed, 2 bad command line
 or scenario file.")]
@@ -97,6 +98,31 @@ fn ff_text(ff: Option<f64>) -> String {
     }
 }
 
+/// Why the loop could not be assessed: when the time domain shows the
+/// operating point limited, or a trip before the analysis, that is the
+/// answer (a saturated converter has no periodic steady state for Newton
+/// to find); otherwise the loop's own error.
+fn diagnose(scenario: &Scenario, e: &LoopError) -> String {
+    let file = scenario.file.display();
+    let td = time_domain(scenario, false);
+    let why = td.as_ref().ok().and_then(|t| {
+        t.warnings.iter().find(|w| {
+            matches!(
+                w.kind,
+                "operating_point_limited" | "tripped_before_analysis"
+            )
+        })
+    });
+    match why {
+        Some(w) => format!(
+            "{file}: no small-signal analysis of this operating point: [{}] {} (the \
+             linearisation, which needs an unlimited periodic steady state, reports: {e})",
+            w.kind, w.message
+        ),
+        None => format!("{file}: {e}"),
+    }
+}
+
 /// Runs the subcommand; returns the exit code.
 pub fn main(args: &StabilityArgs) -> ExitCode {
     let scenario = match Scenario::load_with(&args.scenario, &args.set) {
@@ -125,7 +151,7 @@ pub fn main(args: &StabilityArgs) -> ExitCode {
             Err(e @ (LoopError::Parameter(_) | LoopError::Delay { .. })) => {
                 return fail(EXIT_BAD_INPUT, e)
             }
-            Err(e) => return fail(EXIT_FAILED, format!("{}: {e}", scenario.file.display())),
+            Err(e) => return fail(EXIT_FAILED, diagnose(&scenario, &e)),
         }
     }
     let td = if args.time_domain {
@@ -145,19 +171,29 @@ pub fn main(args: &StabilityArgs) -> ExitCode {
     } else {
         None
     };
-    // Time-domain segments under an f_ff override are not comparable.
+    // Time-domain segments under an f_ff override are not comparable. With
+    // no segment compared there is no agreement to report (`None`).
     let td_agree = td.as_ref().map(|t| {
-        t.segments.iter().all(|seg| {
+        let mut compared = 0usize;
+        let agree = t.segments.iter().all(|seg| {
             let ff = ff_json(feedforward_at(&scenario, seg.t_start_s)).as_f64();
             let expected = results.iter().find(|(_, a)| a.f_ff_hz == ff);
             match (expected, seg.stable) {
-                (Some((_, a)), Some(st)) => a.eigen.stable == st,
+                (Some((_, a)), Some(st)) => {
+                    compared += 1;
+                    a.eigen.stable == st
+                }
                 (None, _) => true,
                 _ => false,
             }
-        })
+        });
+        (compared > 0 || !agree).then_some(agree)
     });
-    let all_agree = results.iter().all(|(_, a)| a.agree) && td_agree.unwrap_or(true);
+    let all_agree = match td_agree {
+        Some(None) => None,
+        Some(Some(td)) => Some(results.iter().all(|(_, a)| a.agree) && td),
+        None => Some(results.iter().all(|(_, a)| a.agree)),
+    };
 
     if args.json {
         let cases: Vec<serde_json::Value> = results
@@ -209,6 +245,7 @@ pub fn main(args: &StabilityArgs) -> ExitCode {
                 })
                 .collect();
             obj.insert("time_domain".into(), json!(segs));
+            obj.insert("time_domain_warnings".into(), json!(t.warnings));
         }
         println!("{out}");
     } else {
@@ -252,7 +289,11 @@ pub fn main(args: &StabilityArgs) -> ExitCode {
             println!("    verdicts agree: {}", if a.agree { "yes" } else { "NO" });
         }
         if let Some(t) = &td {
+            print!("{}", plant_sim::output::warnings_text(&t.warnings));
             println!("  time domain (f32 controller):");
+            if t.segments.is_empty() {
+                println!("    no segment analysed");
+            }
             for s in &t.segments {
                 println!(
                     "    {:7.3} .. {:7.3} s  f_ff = {:>8}  {:>9}  f = {:>8}  growth = {}",
@@ -275,7 +316,11 @@ pub fn main(args: &StabilityArgs) -> ExitCode {
         }
         println!(
             "  all verdicts agree: {}",
-            if all_agree { "yes" } else { "NO" }
+            match all_agree {
+                Some(true) => "yes",
+                Some(false) => "NO",
+                None => "n/a: the time domain analysed no segment to compare",
+            }
         );
     }
     ExitCode::SUCCESS

@@ -131,6 +131,32 @@ pub struct Final {
     pub q_r_pu: f64,
 }
 
+/// A result that is not what the scenario asked for.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Warning {
+    /// `operating_point_limited`, `reference_not_reached`,
+    /// `grid_converter_mismatch` or `tripped_before_analysis`.
+    pub kind: &'static str,
+    /// What happened, with the numbers.
+    pub message: String,
+    /// When \[s\] (0 for a mismatch of the set-up).
+    pub t_s: f64,
+}
+
+/// `final` P or Q further than this from its reference gives
+/// `reference_not_reached` \[pu\] (2 % of rated).
+pub const REFERENCE_TOLERANCE_PU: f64 = 0.02;
+/// A grid voltage this far (relative) from the converter's base gives
+/// `grid_converter_mismatch`.
+pub const VOLTAGE_MISMATCH: f64 = 0.10;
+/// A grid frequency this far (relative) from `f_base` gives
+/// `grid_converter_mismatch`.
+pub const FREQUENCY_MISMATCH: f64 = 0.01;
+/// The steady state before the first event counts as limited when the
+/// controller limits in more than this share of its last
+/// [`FINAL_WINDOW_S`].
+pub const LIMITED_SHARE: f64 = 0.5;
+
 /// What `run --json` prints.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Summary {
@@ -160,6 +186,8 @@ pub struct Summary {
     /// Final operating point.
     #[serde(rename = "final")]
     pub final_: Final,
+    /// Where the result is not what was asked for (empty when it is).
+    pub warnings: Vec<Warning>,
 }
 
 impl Summary {
@@ -230,6 +258,23 @@ pub struct SummaryBuilder {
     refs_pq: (f64, f64),
     pole_slips: u64,
     ticks: u64,
+    settle_s: f64,
+    warnings: Vec<Warning>,
+    pre_event: PreEvent,
+}
+
+/// The steady state before the first event (from `settle_s`): the last
+/// [`FINAL_WINDOW_S`] of `P`, `Q` and whether each period limited.
+#[derive(Clone, Debug)]
+struct PreEvent {
+    /// First tick after the window (the first event after `settle_s`, or
+    /// the end of the run).
+    k_end: u64,
+    k_start: u64,
+    tail: VecDeque<(f64, f64, bool, bool)>,
+    refs_pq: (f64, f64),
+    t_end_s: f64,
+    done: bool,
 }
 
 impl SummaryBuilder {
@@ -254,7 +299,22 @@ impl SummaryBuilder {
             }
         }
         let tail_len = ((FINAL_WINDOW_S / ts).round() as usize).max(1);
+        let k_settle = ticks_until(scenario.settle_s, ts);
+        let k_first_event = starts
+            .get(1)
+            .map_or(scenario.ticks(), |s| ticks_until(s.0, ts));
+        let warnings = mismatch_warnings(scenario);
         Self {
+            settle_s: scenario.settle_s,
+            warnings,
+            pre_event: PreEvent {
+                k_end: k_first_event,
+                k_start: k_settle,
+                tail: VecDeque::with_capacity(tail_len),
+                refs_pq: (0.0, 0.0),
+                t_end_s: 0.0,
+                done: false,
+            },
             scenario: scenario.name.clone(),
             file: scenario.file.display().to_string(),
             duration_s: scenario.duration_s,
@@ -291,6 +351,19 @@ impl SummaryBuilder {
         match s.status {
             StatusCode::Fault(fault) if self.fault.is_none() => {
                 self.fault = Some(FaultRecord { t_s: s.t_s, fault });
+                if s.t_s < self.settle_s {
+                    self.warnings.push(Warning {
+                        kind: "tripped_before_analysis",
+                        message: format!(
+                            "the controller tripped ({}) at {} s, before analysis.settle_s = {} s: \
+                             no segment is analysed",
+                            StatusCode::Fault(fault).name().trim_start_matches("fault_"),
+                            s.t_s,
+                            self.settle_s
+                        ),
+                        t_s: s.t_s,
+                    });
+                }
                 if !self.stopped {
                     // Segments that end before the trip end as usual; the
                     // one holding it ends at it, and later ones are left out.
@@ -314,6 +387,7 @@ impl SummaryBuilder {
                 }
             }
         }
+        self.watch_pre_event(k, s);
         if self.tail_pq.len() == self.tail_len {
             self.tail_pq.pop_front();
         }
@@ -321,6 +395,72 @@ impl SummaryBuilder {
         self.refs_pq = (s.p_r_pu, s.q_r_pu);
         self.pole_slips = s.pole_slips;
         self.ticks += 1;
+    }
+
+    /// Feeds the pre-event window; at its end, judges it.
+    fn watch_pre_event(&mut self, k: u64, s: &Sample) {
+        let w = &mut self.pre_event;
+        if w.done {
+            return;
+        }
+        if k >= w.k_end {
+            self.judge_pre_event();
+            return;
+        }
+        if k >= w.k_start {
+            if w.tail.len() == self.tail_len {
+                w.tail.pop_front();
+            }
+            let (current, voltage) = match s.status {
+                StatusCode::LimitingCurrent => (true, false),
+                StatusCode::LimitingVoltage => (false, true),
+                StatusCode::LimitingBoth => (true, true),
+                _ => (false, false),
+            };
+            w.tail.push_back((s.p_pu, s.q_pu, current, voltage));
+            w.refs_pq = (s.p_r_pu, s.q_r_pu);
+            w.t_end_s = s.t_s;
+        }
+    }
+
+    /// `operating_point_limited` if the pre-event steady state limited.
+    fn judge_pre_event(&mut self) {
+        let w = &mut self.pre_event;
+        w.done = true;
+        let n = w.tail.len();
+        if n == 0 {
+            return;
+        }
+        let share = |f: fn(&(f64, f64, bool, bool)) -> bool| {
+            w.tail.iter().filter(|x| f(x)).count() as f64 / n as f64
+        };
+        let (current, voltage) = (share(|x| x.2), share(|x| x.3));
+        let limited = share(|x| x.2 || x.3);
+        if limited <= LIMITED_SHARE {
+            return;
+        }
+        let p = w.tail.iter().map(|x| x.0).sum::<f64>() / n as f64;
+        let q = w.tail.iter().map(|x| x.1).sum::<f64>() / n as f64;
+        let which = match (current > LIMITED_SHARE, voltage > LIMITED_SHARE) {
+            (true, true) => "current- and voltage-limited",
+            (false, true) => {
+                "voltage-limited (the modulator saturates: V_dc too low for this operating point)"
+            }
+            _ => "current-limited",
+        };
+        self.warnings.push(Warning {
+            kind: "operating_point_limited",
+            message: format!(
+                "the steady state before the first event is {which} in {:.0} % of its last {} s: \
+                 P = {p:.4} pu against P_r = {}, Q = {q:.4} pu against Q_r = {}; the segments \
+                 analyse a saturated converter, not the small-signal loop",
+                100.0 * limited,
+                FINAL_WINDOW_S,
+                w.refs_pq.0,
+                w.refs_pq.1
+            ),
+            t_s: w.t_end_s,
+        });
     }
 
     /// Closes the open segment and opens the next while tick `k` has reached
@@ -383,6 +523,9 @@ impl SummaryBuilder {
                 );
             }
         }
+        if !self.pre_event.done {
+            self.judge_pre_event();
+        }
         let n = self.tail_pq.len();
         let mean = |x: fn(&(f64, f64)) -> f64| {
             if n == 0 {
@@ -391,6 +534,23 @@ impl SummaryBuilder {
                 self.tail_pq.iter().map(x).sum::<f64>() / n as f64
             }
         };
+        let (p, q) = (mean(|pq| pq.0), mean(|pq| pq.1));
+        let (p_r, q_r) = self.refs_pq;
+        if n > 0
+            && ((p - p_r).abs() > REFERENCE_TOLERANCE_PU
+                || (q - q_r).abs() > REFERENCE_TOLERANCE_PU)
+        {
+            self.warnings.push(Warning {
+                kind: "reference_not_reached",
+                message: format!(
+                    "at the end of the run P = {p:.4} pu against P_r = {p_r}, Q = {q:.4} pu against \
+                     Q_r = {q_r} (mean of the last {FINAL_WINDOW_S} s; tolerance \
+                     {REFERENCE_TOLERANCE_PU} pu){}",
+                    if self.fault.is_some() { ", after a trip" } else { "" }
+                ),
+                t_s: end_s,
+            });
+        }
         Summary {
             scenario: self.scenario.clone(),
             file: self.file.clone(),
@@ -408,16 +568,58 @@ impl SummaryBuilder {
             }),
             first_limiting_s: self.first_limiting_s,
             pole_slips: self.pole_slips,
+            warnings: std::mem::take(&mut self.warnings),
             final_: Final {
                 t_s: end_s,
-                p_pu: mean(|pq| pq.0),
-                q_pu: mean(|pq| pq.1),
+                p_pu: p,
+                q_pu: q,
                 p_r_pu: self.refs_pq.0,
                 q_r_pu: self.refs_pq.1,
             },
             segments: std::mem::take(&mut self.segments),
         }
     }
+}
+
+/// `grid_converter_mismatch`: the grid at `t = 0` against the converter's
+/// voltage base and `f_base`.
+fn mismatch_warnings(scenario: &Scenario) -> Vec<Warning> {
+    let c = &scenario.converter;
+    let g = &scenario.grid;
+    let mut out = Vec::new();
+    let dv = g.v_ll_rms_v / c.v_base_ll_rms_v - 1.0;
+    if dv.abs() > VOLTAGE_MISMATCH {
+        out.push(Warning {
+            kind: "grid_converter_mismatch",
+            message: format!(
+                "the grid's v_ll_rms_v = {} V is {:+.1} % off the converter's v_base_ll_rms_v = {} V \
+                 (more than {} %): the converter sees a {:.3} pu grid",
+                g.v_ll_rms_v,
+                100.0 * dv,
+                c.v_base_ll_rms_v,
+                100.0 * VOLTAGE_MISMATCH,
+                1.0 + dv
+            ),
+            t_s: 0.0,
+        });
+    }
+    let df = g.f_hz / c.f_base_hz - 1.0;
+    if df.abs() > FREQUENCY_MISMATCH {
+        out.push(Warning {
+            kind: "grid_converter_mismatch",
+            message: format!(
+                "the grid's f_hz = {} Hz is {:+.2} % off the converter's f_base_hz = {} Hz (more \
+                 than {} %): the VA, the decoupling and the frequency clamp are designed for \
+                 f_base",
+                g.f_hz,
+                100.0 * df,
+                c.f_base_hz,
+                100.0 * FREQUENCY_MISMATCH
+            ),
+            t_s: 0.0,
+        });
+    }
+    out
 }
 
 /// Analyses `trace` of a run of `scenario` (the periods it recorded, replayed

@@ -47,6 +47,9 @@ impl DqRecord {
     }
 }
 
+/// Periods a [`Trace`] reserves room for up front (about 200 MB).
+pub const PREALLOCATE_TICKS: u64 = 1 << 22;
+
 /// A latched controller fault and when it happened.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FaultRecord {
@@ -80,11 +83,21 @@ pub struct Trace {
 }
 
 impl Trace {
+    /// The memory a trace of `ticks` periods keeping every `decimate`-th
+    /// sample holds \[B\].
+    pub fn bytes_for(ticks: u64, decimate: u64) -> u128 {
+        let per_period = 6 * std::mem::size_of::<f64>() + std::mem::size_of::<bool>();
+        let samples = u128::from(ticks / decimate.max(1) + 1);
+        u128::from(ticks) * per_period as u128 + samples * std::mem::size_of::<Sample>() as u128
+    }
+
     /// An empty trace for periods of `ts_s`, keeping every `decimate`-th
-    /// sample (0 is taken as 1), with room for `ticks` periods.
+    /// sample (0 is taken as 1), with room for `ticks` periods reserved up
+    /// to [`PREALLOCATE_TICKS`] (beyond, it grows as it fills, so a run
+    /// that stops early never asks for the memory of its whole length).
     pub fn new(ts_s: f64, decimate: u64, ticks: u64) -> Self {
         let decimate = decimate.max(1);
-        let n = usize::try_from(ticks).unwrap_or(0);
+        let n = usize::try_from(ticks.min(PREALLOCATE_TICKS)).unwrap_or(0);
         let dq = DqRecord {
             i_d: Vec::with_capacity(n),
             i_q: Vec::with_capacity(n),

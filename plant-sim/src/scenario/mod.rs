@@ -34,6 +34,7 @@
 
 mod error;
 pub mod overrides;
+pub mod plausible;
 mod spec;
 
 pub use error::{ScenarioError, ScenarioErrorKind};
@@ -849,6 +850,23 @@ fn grid_params(
         phase_rad: g.phase_deg.unwrap_or(0.0).to_radians(),
     };
     grid.validate().map_err(|e| plant_error(n, g, &e))?;
+    plausible::grid_magnitudes(
+        grid.l_g_h,
+        grid.r_g_ohm,
+        grid.c_g_f,
+        grid.v_ll_rms_v,
+        grid.f_hz,
+        design,
+    )
+    .map_err(|(si, reason)| {
+        let field = match si {
+            "l_g_h" if g.l_g_h.is_none() => "scr",
+            "r_g_ohm" if g.r_g_ohm.is_none() => "r_over_x",
+            "c_g_f" if g.c_g_f.is_none() => "c_g_pu",
+            other => other,
+        };
+        n.err(field, reason)
+    })?;
     if grid.v_ll_rms_v <= 0.0 {
         return Err(n.err(
             "v_ll_rms_v",
@@ -1100,6 +1118,21 @@ fn resolve_event(
             c_g_f: c,
         });
     }
+    let v_now = v.map_or(cx.grid.v_ll_rms_v, |(_, v)| v);
+    plausible::grid_magnitudes(z_g.0, z_g.1, z_g.2, v_now, *f_grid, cx.design).map_err(
+        |(si, reason)| {
+            let field = match si {
+                "l_g_h" if zs.l_g_h.is_none() && zs.scr.is_some() => "scr",
+                "r_g_ohm" if zs.r_g_ohm.is_none() && zs.r_over_x.is_some() => "r_over_x",
+                "c_g_f" if zs.c_g_f.is_none() && zs.c_g_pu.is_some() => "c_g_pu",
+                "v_ll_rms_v" => v.map_or("v_grid_pu", |(name, _)| name),
+                "f_hz" if ev.f_grid_hz.is_none() => "rocof_hz_s",
+                "f_hz" => "f_grid_hz",
+                other => other,
+            };
+            err(field, reason)
+        },
+    )?;
     if actions.is_empty() {
         return Err(err(
             "t_s",
