@@ -358,7 +358,11 @@ impl GfmParams {
     }
 
     /// The `f32` parameter set; an unknown `va_design` code is refused.
+    /// The supervisor's settings (`ramp_pu_per_s`, `f_pll_hz`,
+    /// `t_restart_s`, `restart_max`, `restart_window_s`) are not in the C
+    /// struct yet: they are the firmware's defaults (those of `TABLE_I`).
     pub fn to_params(&self) -> Result<Params<f32>, Refusal> {
+        let defaults = Params::<f32>::from_f64(&gfm_firmware::TABLE_I);
         let va = match self.va_design {
             0 => VaDesign::Conventional,
             1 => VaDesign::Imc,
@@ -388,6 +392,7 @@ impl GfmParams {
             v_dc_min_pu: self.v_dc_min_pu,
             v_dc_max_pu: self.v_dc_max_pu,
             delay_compensation: self.delay_compensation != 0,
+            ..defaults
         })
     }
 

@@ -44,7 +44,8 @@ use crate::discretise::Tustin;
 use crate::feedforward::{Feedforward, FeedforwardFilter};
 use crate::params::{Design, Param, ParamError, Params, Reason};
 use crate::power_loops::{PowerLoopGains, PowerLoopState};
-use crate::real::{clamp, max2, min2, sin_cos, Real};
+use crate::real::{clamp, max2, min2, sin_cos, wrap_angle, Real};
+use crate::supervisor::{ticks, Pll, PllState, Ramp, RestartBudget, Supervisor};
 use crate::transforms::{clarke, inv_clarke, inv_park, park, Abc};
 use crate::virtual_admittance::{VaContinuous, VaState, VirtualAdmittance};
 use num_complex::Complex;
@@ -91,7 +92,13 @@ pub enum Status {
         /// `|e_r|` was limited to the modulator's range.
         voltage: bool,
     },
-    /// Latched fault: outputs safe, gates off.
+    /// The PLL is locking onto the PCC voltage before enable (after
+    /// [`Controller::start`] or a restart delay): outputs safe, gates off.
+    Synchronising,
+    /// Tripped on a restartable fault, waiting `t_restart_s` before
+    /// re-synchronising: outputs safe, gates off.
+    Waiting(Fault),
+    /// The tick that trips, and a latched fault: outputs safe, gates off.
     Fault(Fault),
 }
 
@@ -170,9 +177,19 @@ pub struct Controller<T> {
     state: ControllerState<T>,
     p_r_pu: T,
     q_r_pu: T,
-    enabled: bool,
+    mode: Supervisor,
     primed: bool,
-    fault: Option<Fault>,
+    /// The references set by the caller; `p_r_pu`, `q_r_pu` follow them
+    /// through the ramp.
+    target_pq_pu: Complex<T>,
+    ramp: Ramp<T>,
+    pll: Pll<T>,
+    pll_state: PllState<T>,
+    restarts: RestartBudget,
+    /// Ticks left before re-synchronising (in `Waiting`).
+    wait_left: u32,
+    restart_ticks: u32,
+    window_ticks: u32,
     telemetry: Telemetry<T>,
 }
 
@@ -232,9 +249,22 @@ impl<T: Real> Controller<T> {
             state: ControllerState::default(),
             p_r_pu: T::zero(),
             q_r_pu: T::zero(),
-            enabled: false,
+            mode: Supervisor::Disabled,
             primed: false,
-            fault: None,
+            target_pq_pu: Complex::new(T::zero(), T::zero()),
+            ramp: Ramp::new(design.supervisor.ramp_pu_per_s, design.ts_s),
+            pll: Pll::new(
+                design.supervisor.f_pll_hz,
+                design.power.omega0_rad_s,
+                design.power.d_omega_max_rad_s,
+                design.ts_s,
+                design.bases.v_peak_v,
+            ),
+            pll_state: PllState::default(),
+            restarts: RestartBudget::default(),
+            wait_left: 0,
+            restart_ticks: ticks(design.supervisor.t_restart_s, design.ts_s),
+            window_ticks: ticks(design.supervisor.restart_window_s, design.ts_s),
             telemetry: Telemetry::default(),
         })
     }
@@ -244,28 +274,75 @@ impl<T: Real> Controller<T> {
         &self.design
     }
 
-    /// Starts control on the next tick (from a reset state).
+    /// Starts control on the next tick at the present angle (set it with
+    /// [`Self::set_angle`] from your own synchroniser first), from a reset
+    /// state, with the references set so far in force at once (later
+    /// changes follow at `ramp_pu_per_s`). Only from `Disabled`; see
+    /// [`Self::start`] for start-up with the built-in PLL and a ramp from
+    /// zero.
     pub fn enable(&mut self) {
-        if !self.enabled {
+        if self.mode == Supervisor::Disabled {
             let theta = self.state.power.theta_rad;
-            self.state = ControllerState::default();
-            self.state.power.theta_rad = theta;
-            self.primed = false;
-            self.enabled = true;
+            self.begin_running(theta, T::zero());
+            self.p_r_pu = self.target_pq_pu.re;
+            self.q_r_pu = self.target_pq_pu.im;
         }
     }
 
-    /// Stops control: safe outputs, gates off.
-    pub fn disable(&mut self) {
-        self.enabled = false;
+    /// Start-up with pre-synchronisation: from `Disabled`, the SRF-PLL
+    /// locks onto the measured PCC voltage (`Status::Synchronising`, gates
+    /// off), then the controller enables at the PLL's angle and frequency
+    /// and ramps the references in force from zero to those set, at
+    /// `ramp_pu_per_s`, as after an automatic restart.
+    pub fn start(&mut self) {
+        if self.mode == Supervisor::Disabled {
+            self.pll_state = self.pll.start(self.state.power.theta_rad);
+            self.mode = Supervisor::Synchronising;
+        }
     }
 
-    /// Clears a latched fault and all states; the controller is disabled
-    /// afterwards and must be enabled again.
-    pub fn reset(&mut self) {
-        self.fault = None;
-        self.enabled = false;
+    fn begin_running(&mut self, theta_rad: T, d_omega_rad_s: T) {
         self.state = ControllerState::default();
+        self.state.power.theta_rad = theta_rad;
+        self.state.power.omega_int_rad_s = d_omega_rad_s;
+        self.p_r_pu = T::zero();
+        self.q_r_pu = T::zero();
+        self.primed = false;
+        self.mode = Supervisor::Running;
+    }
+
+    /// Stops control: safe outputs, gates off (a latched fault stays
+    /// latched; a pending restart is cancelled).
+    pub fn disable(&mut self) {
+        if !matches!(self.mode, Supervisor::Latched { .. }) {
+            self.mode = Supervisor::Disabled;
+        }
+    }
+
+    /// Back to the state [`Self::new`] built: disabled, no fault, restart
+    /// history cleared, every state zero (angle 0), references (set and in
+    /// force) zero. Set the references and the angle again, then
+    /// [`Self::enable`] or [`Self::start`].
+    pub fn reset(&mut self) {
+        self.mode = Supervisor::Disabled;
+        self.state = ControllerState::default();
+        self.target_pq_pu = Complex::new(T::zero(), T::zero());
+        self.p_r_pu = T::zero();
+        self.q_r_pu = T::zero();
+        self.pll_state = PllState::default();
+        self.restarts = RestartBudget::default();
+        self.wait_left = 0;
+        self.primed = false;
+    }
+
+    /// Where the supervisor is.
+    pub fn supervisor(&self) -> Supervisor {
+        self.mode
+    }
+
+    /// The synchroniser's state (angle, frequency, lock count).
+    pub fn pll_state(&self) -> &PllState<T> {
+        &self.pll_state
     }
 
     /// Sets the angle `theta` (synchronisation before enabling, e.g. from a
@@ -276,9 +353,9 @@ impl<T: Real> Controller<T> {
         }
     }
 
-    /// Sets the power references `P_r`, `Q_r` \[pu\], each within `[-2, 2]`.
-    /// They apply from the next tick, as a step (ramp them from the caller);
-    /// a refused value changes neither.
+    /// Sets the power references `P_r`, `Q_r` \[pu\], each within `[-2, 2]`;
+    /// the references in force ([`Self::power_references_in_force`]) follow
+    /// at most at `ramp_pu_per_s`. A refused value changes neither.
     ///
     /// ```
     /// use gfm_firmware::{Controller, Param, Params, TABLE_II_5KW};
@@ -311,8 +388,7 @@ impl<T: Real> Controller<T> {
         };
         let p = check(Param::PRef, p_r_pu)?;
         let q = check(Param::QRef, q_r_pu)?;
-        self.p_r_pu = p;
-        self.q_r_pu = q;
+        self.target_pq_pu = Complex::new(p, q);
         Ok(())
     }
 
@@ -348,9 +424,13 @@ impl<T: Real> Controller<T> {
         self.design.delay_compensation = on;
     }
 
-    /// The latched fault, if any.
+    /// The fault that tripped the converter, latched or waiting for its
+    /// restart.
     pub fn fault(&self) -> Option<Fault> {
-        self.fault
+        match self.mode {
+            Supervisor::Waiting { fault } | Supervisor::Latched { fault } => Some(fault),
+            _ => None,
+        }
     }
 
     /// Internal signals of the last tick.
@@ -370,8 +450,13 @@ impl<T: Real> Controller<T> {
         &mut self.state
     }
 
-    /// The power references `(P_r, Q_r)` \[pu\].
+    /// The power references set `(P_r, Q_r)` \[pu\] (the ramp's targets).
     pub fn power_references(&self) -> (T, T) {
+        (self.target_pq_pu.re, self.target_pq_pu.im)
+    }
+
+    /// The power references in force `(P_r, Q_r)` \[pu\], after the ramp.
+    pub fn power_references_in_force(&self) -> (T, T) {
         (self.p_r_pu, self.q_r_pu)
     }
 
@@ -408,16 +493,63 @@ impl<T: Real> Controller<T> {
 
     /// One control period. Never panics; see the module docs for the chain.
     pub fn tick(&mut self, m: &Measurements<T>) -> Output<T> {
-        if let Some(f) = self.fault {
-            return safe_output(Status::Fault(f));
+        self.restarts.tick();
+        let fault = match self.mode {
+            Supervisor::Latched { fault } => return safe_output(Status::Fault(fault)),
+            _ => self.check(m),
+        };
+        match (self.mode, fault) {
+            (_, Some(f @ Fault::NonFiniteMeasurement)) | (Supervisor::Disabled, Some(f)) => {
+                self.mode = Supervisor::Latched { fault: f };
+                return safe_output(Status::Fault(f));
+            }
+            (Supervisor::Running, Some(f)) => {
+                self.mode = if self
+                    .restarts
+                    .take(self.design.supervisor.restart_max, self.window_ticks)
+                {
+                    self.wait_left = self.restart_ticks;
+                    Supervisor::Waiting { fault: f }
+                } else {
+                    Supervisor::Latched { fault: f }
+                };
+                return safe_output(Status::Fault(f));
+            }
+            // Gates off: a voltage or dc-link fault restarts the wait.
+            (Supervisor::Waiting { .. } | Supervisor::Synchronising, Some(f)) => {
+                self.wait_left = self.restart_ticks;
+                self.mode = Supervisor::Waiting { fault: f };
+                return safe_output(Status::Waiting(f));
+            }
+            (Supervisor::Disabled, None) => return safe_output(Status::Disabled),
+            (Supervisor::Waiting { fault }, None) => {
+                // The angle runs on at the last frequency, so the PLL starts
+                // near the grid's angle.
+                let pw = &mut self.state.power;
+                let omega = self.design.power.omega0_rad_s + pw.omega_int_rad_s;
+                pw.theta_rad = wrap_angle(pw.theta_rad + omega * self.design.ts_s);
+                if self.wait_left > 0 {
+                    self.wait_left -= 1;
+                } else {
+                    self.pll_state = self.pll.start(self.state.power.theta_rad);
+                    self.mode = Supervisor::Synchronising;
+                }
+                return safe_output(Status::Waiting(fault));
+            }
+            (Supervisor::Synchronising, None) => {
+                if self.pll.tick(&mut self.pll_state, &m.v_abc_v) {
+                    let d_omega = self.pll_state.omega_rad_s - self.design.power.omega0_rad_s;
+                    self.begin_running(self.pll_state.theta_rad, d_omega);
+                }
+                return safe_output(Status::Synchronising);
+            }
+            (Supervisor::Running, None) | (Supervisor::Latched { .. }, _) => {}
         }
-        if let Some(f) = self.check(m) {
-            self.fault = Some(f);
-            return safe_output(Status::Fault(f));
-        }
-        if !self.enabled {
-            return safe_output(Status::Disabled);
-        }
+        let pq_r = self
+            .ramp
+            .tick(Complex::new(self.p_r_pu, self.q_r_pu), self.target_pq_pu);
+        self.p_r_pu = pq_r.re;
+        self.q_r_pu = pq_r.im;
         let d = &self.design;
         let (v_base, i_base) = (d.bases.v_peak_v, d.bases.i_peak_a);
 
@@ -518,7 +650,9 @@ impl<T: Real> Controller<T> {
         // modulator's clamp); `omega` and `E` are outputs of the outer loops.
         let outputs = e_r.re + e_r.im + pq.omega_rad_s + pq.e_pu;
         if !(outputs.is_finite() && self.state.is_finite()) {
-            self.fault = Some(Fault::NonFiniteState);
+            self.mode = Supervisor::Latched {
+                fault: Fault::NonFiniteState,
+            };
             return safe_output(Status::Fault(Fault::NonFiniteState));
         }
         let status = if i_limited || v_limited {
@@ -676,6 +810,155 @@ mod tests {
                     "{va:?} {jump_deg}: {t:?}"
                 );
             }
+        }
+    }
+
+    /// Ticks the bench until `until(status)`, at most `t_max_s`; returns the
+    /// number of ticks, and checks the gates are off on every tick before.
+    fn ticks_until(b: &mut Bench, t_max_s: f64, until: impl Fn(Status) -> bool) -> usize {
+        for n in 0..b.ticks(t_max_s) {
+            let out = b.step();
+            if until(out.status) {
+                return n;
+            }
+            assert!(!out.gates_enabled, "gates on in {:?}", out.status);
+        }
+        panic!("not reached in {t_max_s} s");
+    }
+
+    fn overcurrent(b: &Bench) -> Measurements<f64> {
+        let mut m = b.measure();
+        m.i_abc_a[0] = 1.01 * b.ctrl.design().limits.i_trip_a;
+        m
+    }
+
+    #[test]
+    fn start_synchronises_with_the_pll_then_enables_and_ramps_the_references() {
+        let mut b = Bench::new(Controller::new(&TABLE_I).unwrap());
+        b.theta_g_rad = 2.0; // the controller's angle starts at 0
+        b.ctrl.set_power_references(0.5, 0.3).unwrap();
+        assert_eq!(b.step().status, Status::Disabled);
+        b.ctrl.start();
+        assert_eq!(b.ctrl.supervisor(), Supervisor::Synchronising);
+        let n = ticks_until(&mut b, 1.0, |s| s != Status::Synchronising);
+        assert!(n > 20, "locked after {n} ticks");
+        assert_eq!(b.ctrl.supervisor(), Supervisor::Running);
+        // Enabled in phase with the grid.
+        let err = crate::real::wrap_angle(
+            b.ctrl.telemetry().theta_rad - (b.theta_g_rad - b.omega_g_rad_s * 2.5e-4),
+        );
+        assert!(err.abs() < 0.05, "angle off by {err} rad");
+        // The references in force ramp from zero at ramp_pu_per_s.
+        let step = TABLE_I.ramp_pu_per_s * 2.5e-4;
+        let mut prev = b.ctrl.power_references_in_force();
+        assert!(prev.0 <= step && prev.1 <= step);
+        for _ in 0..b.ticks(2.0) {
+            let out = b.step();
+            assert!(out.gates_enabled);
+            let now = b.ctrl.power_references_in_force();
+            assert!(now.0 - prev.0 <= step * (1.0 + 1e-9) && now.1 - prev.1 <= step * (1.0 + 1e-9));
+            prev = now;
+        }
+        assert_eq!(prev, (0.5, 0.3));
+        let t = *b.ctrl.telemetry();
+        assert!(
+            (t.p_pu - 0.5).abs() < 0.01 && (t.q_pu - 0.3).abs() < 0.01,
+            "{t:?}"
+        );
+    }
+
+    #[test]
+    fn a_trip_waits_resynchronises_and_ramps_back_then_the_budget_latches() {
+        let mut p = TABLE_I;
+        p.restart_max = 2;
+        let mut b = Bench::new(Controller::new(&p).unwrap());
+        b.ctrl.set_power_references(0.5, 0.3).unwrap();
+        b.ctrl.start();
+        ticks_until(&mut b, 1.0, |s| s != Status::Synchronising);
+        for _ in 0..b.ticks(1.5) {
+            b.step();
+        }
+        for restart in 0..3 {
+            let trip = overcurrent(&b);
+            assert_eq!(b.ctrl.tick(&trip).status, Status::Fault(Fault::Overcurrent));
+            if restart == 2 {
+                // The third trip within the window: no restart left.
+                assert_eq!(
+                    b.ctrl.supervisor(),
+                    Supervisor::Latched {
+                        fault: Fault::Overcurrent
+                    }
+                );
+                for _ in 0..b.ticks(1.0) {
+                    assert_eq!(b.step().status, Status::Fault(Fault::Overcurrent));
+                }
+                return;
+            }
+            assert_eq!(b.ctrl.fault(), Some(Fault::Overcurrent));
+            let waited = ticks_until(&mut b, 1.0, |s| s != Status::Waiting(Fault::Overcurrent));
+            assert_eq!(waited, b.ticks(p.t_restart_s) + 1, "restart {restart}");
+            ticks_until(&mut b, 1.0, |s| s != Status::Synchronising);
+            assert_eq!(b.ctrl.fault(), None);
+            for _ in 0..b.ticks(1.5) {
+                assert!(b.step().gates_enabled);
+            }
+            let t = *b.ctrl.telemetry();
+            assert!(
+                (t.p_pu - 0.5).abs() < 0.01 && (t.q_pu - 0.3).abs() < 0.01,
+                "restart {restart}: {t:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_non_finite_measurement_latches_with_restarts_left_and_reset_is_a_fresh_start() {
+        let mut b = Bench::new(Controller::new(&TABLE_I).unwrap());
+        b.ctrl.set_power_references(0.5, 0.3).unwrap();
+        b.ctrl.enable();
+        for _ in 0..100 {
+            b.step();
+        }
+        let mut m = b.measure();
+        m.v_abc_v[2] = f64::NAN;
+        assert_eq!(
+            b.ctrl.tick(&m).status,
+            Status::Fault(Fault::NonFiniteMeasurement)
+        );
+        for _ in 0..b.ticks(1.0) {
+            assert_eq!(b.step().status, Status::Fault(Fault::NonFiniteMeasurement));
+        }
+        b.ctrl.start();
+        b.ctrl.enable();
+        assert_eq!(b.step().status, Status::Fault(Fault::NonFiniteMeasurement));
+        b.ctrl.reset();
+        assert_eq!(b.ctrl.supervisor(), Supervisor::Disabled);
+        assert_eq!(b.ctrl.fault(), None);
+        assert_eq!(b.ctrl.power_references_in_force(), (0.0, 0.0));
+        assert_eq!(*b.ctrl.state(), ControllerState::default());
+        // The references were cleared too: enabling delivers nothing.
+        b.ctrl.enable();
+        for _ in 0..b.ticks(1.0) {
+            assert!(b.step().gates_enabled);
+        }
+        assert_eq!(b.ctrl.power_references_in_force(), (0.0, 0.0));
+    }
+
+    #[test]
+    fn disable_cancels_a_pending_restart() {
+        let mut b = Bench::new(Controller::new(&TABLE_I).unwrap());
+        b.ctrl.enable();
+        b.step();
+        let trip = overcurrent(&b);
+        b.ctrl.tick(&trip);
+        assert_eq!(
+            b.ctrl.supervisor(),
+            Supervisor::Waiting {
+                fault: Fault::Overcurrent
+            }
+        );
+        b.ctrl.disable();
+        for _ in 0..b.ticks(1.0) {
+            assert_eq!(b.step().status, Status::Disabled);
         }
     }
 

@@ -13,6 +13,7 @@
 //! | [`virtual_admittance`] | `G_va`, conventional and IMC | Gvreg_conv, yv, Gvreg_prop, Gva_prop_* |
 //! | [`power_loops`] | outer PQ loops, angle, back-EMF | Fig. 1(a) |
 //! | [`controller`] | the `tick()` chain | Fig. 1(b) |
+//! | [`supervisor`] | start-up PLL, reference ramp, trip and restart | |
 //! | [`params`] | Table I, Table II, validation | |
 //!
 //! No heap, no panics in [`Controller::tick`], `f32` (Cortex-M4F) or `f64`.
@@ -31,6 +32,7 @@ pub mod feedforward;
 pub mod params;
 pub mod power_loops;
 pub mod real;
+pub mod supervisor;
 pub mod transforms;
 pub mod virtual_admittance;
 
@@ -43,11 +45,12 @@ pub use discretise::{complex_vector_to_dq, FirstOrder, Mat2, Section, SectionSta
 pub use feedforward::{Feedforward, FeedforwardFilter};
 pub use num_complex::Complex;
 pub use params::{
-    Bases, Design, Limits, Param, ParamError, Params, ParamsBuilder, Reason, I_BASE_RANGE_A,
-    MIN_POLE_TS, TABLE_I, TABLE_II_1KW, TABLE_II_5KW,
+    Bases, Design, Limits, Param, ParamError, Params, ParamsBuilder, Reason, SupervisorDesign,
+    I_BASE_RANGE_A, MIN_POLE_TS, TABLE_I, TABLE_II_1KW, TABLE_II_5KW,
 };
 pub use power_loops::{PowerLoopGains, PowerLoopOutput, PowerLoopState};
 pub use real::{clamp, max2, min2, sin_cos, wrap_angle, Real};
+pub use supervisor::{Pll, PllState, Ramp, RestartBudget, Supervisor};
 pub use transforms::{clarke, inv_clarke, inv_park, park, Abc};
 pub use virtual_admittance::{
     y_v, ImcClosedForm, VaContinuous, VaDesign, VaState, VirtualAdmittance,

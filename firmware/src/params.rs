@@ -12,7 +12,7 @@
 
 use crate::feedforward::Feedforward;
 use crate::power_loops::PowerLoopGains;
-use crate::real::Real;
+use crate::real::{min2, Real};
 use crate::virtual_admittance::VaDesign;
 use core::fmt;
 
@@ -71,6 +71,20 @@ pub struct Params<T> {
     /// Rotate the output by `1.5 omega T_s` to compensate the control delay
     /// (off in the paper's model).
     pub delay_compensation: bool,
+    /// Rate limit of the power references `P_r`, `Q_r` \[pu/s\] (each axis;
+    /// also the ramp from zero after enable and restart).
+    pub ramp_pu_per_s: T,
+    /// Bandwidth `f_pll` of the synchronising SRF-PLL \[Hz\] (start-up and
+    /// restart), at most `min(f_base, f_s/20)`.
+    pub f_pll_hz: T,
+    /// Delay from a restartable trip (overcurrent, voltage, dc link) to the
+    /// re-synchronisation \[s\].
+    pub t_restart_s: T,
+    /// Automatic restarts allowed within `restart_window_s`; then the
+    /// fault latches (`0`: every trip latches).
+    pub restart_max: u32,
+    /// The window of `restart_max`, from the first restart of a series \[s\].
+    pub restart_window_s: T,
 }
 
 const PI: f64 = core::f64::consts::PI;
@@ -101,6 +115,11 @@ const DEFAULTS: Params<f64> = Params {
     v_dc_min_pu: 0.5,
     v_dc_max_pu: 10.0,
     delay_compensation: false,
+    ramp_pu_per_s: 2.0,
+    f_pll_hz: 20.0,
+    t_restart_s: 0.2,
+    restart_max: 3,
+    restart_window_s: 60.0,
 };
 
 /// The paper's Table I (100 MW, 400 kV, 4 kHz), `f_ff = 50 Hz`, IMC VA.
@@ -165,6 +184,11 @@ pub enum Param {
     PRef,
     /// The reactive-power reference `Q_r`.
     QRef,
+    RampRate,
+    FPll,
+    TRestart,
+    RestartMax,
+    RestartWindow,
 }
 
 /// The base current `I_base = (2/3) S_base / V_base` a parameter set may
@@ -209,6 +233,11 @@ impl Param {
             Param::VDcMin => (0.1, 10.0),
             Param::VDcMax => (0.1, 100.0),
             Param::PRef | Param::QRef => (-2.0, 2.0),
+            Param::RampRate => (0.0, 1e4),
+            Param::FPll => (0.0, 1000.0),
+            Param::TRestart => (0.0, 3600.0),
+            Param::RestartMax => (0.0, 100.0),
+            Param::RestartWindow => (0.0, 86_400.0),
         }
     }
 
@@ -238,6 +267,11 @@ impl Param {
             Param::VDcMax => "v_dc_max_pu",
             Param::PRef => "p_r_pu",
             Param::QRef => "q_r_pu",
+            Param::RampRate => "ramp_pu_per_s",
+            Param::FPll => "f_pll_hz",
+            Param::TRestart => "t_restart_s",
+            Param::RestartMax => "restart_max",
+            Param::RestartWindow => "restart_window_s",
         }
     }
 }
@@ -449,6 +483,23 @@ pub struct Design<T> {
     pub limits: Limits<T>,
     /// Output-angle delay compensation.
     pub delay_compensation: bool,
+    /// Start-up, reference ramp and automatic restart.
+    pub supervisor: SupervisorDesign<T>,
+}
+
+/// The supervisor's settings, validated (see [`Params`] for each).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SupervisorDesign<T> {
+    /// \[pu/s\]
+    pub ramp_pu_per_s: T,
+    /// \[Hz\]
+    pub f_pll_hz: T,
+    /// \[s\]
+    pub t_restart_s: T,
+    /// Restarts per window.
+    pub restart_max: u32,
+    /// \[s\]
+    pub restart_window_s: T,
 }
 
 impl<T: Real> Params<T> {
@@ -479,6 +530,11 @@ impl<T: Real> Params<T> {
             v_dc_min_pu: c(p.v_dc_min_pu),
             v_dc_max_pu: c(p.v_dc_max_pu),
             delay_compensation: p.delay_compensation,
+            ramp_pu_per_s: c(p.ramp_pu_per_s),
+            f_pll_hz: c(p.f_pll_hz),
+            t_restart_s: c(p.t_restart_s),
+            restart_max: p.restart_max,
+            restart_window_s: c(p.restart_window_s),
         }
     }
 
@@ -604,6 +660,39 @@ impl<T: Real> Params<T> {
             v_dc_min,
             T::lit(Param::VDcMax.plausible_range().1),
         )?;
+        let supervisor = SupervisorDesign {
+            ramp_pu_per_s: within(
+                Param::RampRate,
+                positive(Param::RampRate, self.ramp_pu_per_s)?,
+                T::zero(),
+                T::lit(1e4),
+            )?,
+            f_pll_hz: within(
+                Param::FPll,
+                positive(Param::FPll, self.f_pll_hz)?,
+                T::zero(),
+                min2(f_base, f_s / T::lit(20.0)),
+            )?,
+            t_restart_s: within(Param::TRestart, self.t_restart_s, T::zero(), T::lit(3600.0))?,
+            restart_max: if self.restart_max <= 100 {
+                self.restart_max
+            } else {
+                return Err(ParamError {
+                    param: Param::RestartMax,
+                    value: f64::from(self.restart_max),
+                    reason: Reason::OutOfRange {
+                        min: 0.0,
+                        max: 100.0,
+                    },
+                });
+            },
+            restart_window_s: within(
+                Param::RestartWindow,
+                positive(Param::RestartWindow, self.restart_window_s)?,
+                T::zero(),
+                T::lit(86_400.0),
+            )?,
+        };
 
         let omega_base = two_pi * f_base;
         let v_peak = v_ll * T::lit(0.816_496_580_927_726);
@@ -653,6 +742,7 @@ impl<T: Real> Params<T> {
                 v_dc_max_v: v_dc_max * v_peak,
             },
             delay_compensation: self.delay_compensation,
+            supervisor,
         })
     }
 }
@@ -761,6 +851,34 @@ mod tests {
                 "dc-link maximum below minimum",
                 |p| p.v_dc_max_pu = 0.1,
                 Param::VDcMax,
+            ),
+            ("zero ramp rate", |p| p.ramp_pu_per_s = 0.0, Param::RampRate),
+            (
+                "infinite ramp rate",
+                |p| p.ramp_pu_per_s = f64::INFINITY,
+                Param::RampRate,
+            ),
+            ("PLL above f_s/20", |p| p.f_pll_hz = 250.0, Param::FPll),
+            ("negative PLL bandwidth", |p| p.f_pll_hz = -1.0, Param::FPll),
+            (
+                "negative restart delay",
+                |p| p.t_restart_s = -0.1,
+                Param::TRestart,
+            ),
+            (
+                "NaN restart delay",
+                |p| p.t_restart_s = f64::NAN,
+                Param::TRestart,
+            ),
+            (
+                "absurd restart count",
+                |p| p.restart_max = 1000,
+                Param::RestartMax,
+            ),
+            (
+                "zero restart window",
+                |p| p.restart_window_s = 0.0,
+                Param::RestartWindow,
             ),
         ];
         for (what, mutate, param) in cases {

@@ -364,6 +364,8 @@ pub enum Event {
 }
 
 /// What the image's controller is built from.
+// A handful per test run, passed by value: the size difference is harmless.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Configuration {
     /// A built-in set with its VA design, feedforward and delay compensation
@@ -841,9 +843,10 @@ pub enum Case {
     VoltageLimiting,
     /// `Status::Limiting` with both limited.
     BothLimiting,
-    /// `Status::Fault` (the tripping tick and the latched ones).
+    /// `Status::Fault` (the tripping tick and the latched ones) and
+    /// `Status::Waiting` (tripped, restart pending).
     Fault,
-    /// `Status::Disabled`.
+    /// `Status::Disabled` and `Status::Synchronising` (no control computed).
     Disabled,
 }
 
@@ -861,8 +864,8 @@ impl Case {
                 voltage: true,
             } => Case::VoltageLimiting,
             Status::Limiting { .. } => Case::BothLimiting,
-            Status::Fault(_) => Case::Fault,
-            Status::Disabled => Case::Disabled,
+            Status::Fault(_) | Status::Waiting(_) => Case::Fault,
+            Status::Disabled | Status::Synchronising => Case::Disabled,
         }
     }
 
@@ -1059,7 +1062,9 @@ mod tests {
             Fault::NonFiniteState,
         ] {
             all.push(Status::Fault(f));
+            all.push(Status::Waiting(f));
         }
+        all.push(Status::Synchronising);
         for s in all {
             for gates in [false, true] {
                 assert_eq!(status_from_word(status_word(s, gates)), Some((s, gates)));

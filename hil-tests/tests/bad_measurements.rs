@@ -191,6 +191,11 @@ fn accepted_params(u: &[f64; 22], imc: bool) -> Params<f64> {
         v_dc_min_pu: v_dc_min,
         v_dc_max_pu: log_between(v_dc_min * 1.01, 99.0, u[0] * 0.5 + u[15] * 0.5),
         delay_compensation: u[6] > 0.8,
+        // The supervisor's settings do not touch the tick's arithmetic
+        // while running; the PLL bandwidth must stay within
+        // min(f_base, f_s/20).
+        f_pll_hz: 0.4 * f_base.min(f_s / 20.0),
+        ..gfm_firmware::TABLE_I
     }
 }
 

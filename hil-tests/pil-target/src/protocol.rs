@@ -241,6 +241,11 @@ pub fn params_words(p: &Params<f32>) -> [u32; PARAM_WORDS] {
         v_dc_min_pu,
         v_dc_max_pu,
         delay_compensation,
+        ramp_pu_per_s,
+        f_pll_hz,
+        t_restart_s,
+        restart_max,
+        restart_window_s,
     } = *p;
     let [ff_kind, ff_hz] = ff_code(feedforward);
     let head = [
@@ -266,7 +271,17 @@ pub fn params_words(p: &Params<f32>) -> [u32; PARAM_WORDS] {
         v_dc_max_pu,
     ]
     .map(f32::to_bits);
-    let tail = [ff_kind, ff_hz, va_code(va), u32::from(delay_compensation)];
+    let tail = [
+        ff_kind,
+        ff_hz,
+        va_code(va),
+        u32::from(delay_compensation),
+        ramp_pu_per_s.to_bits(),
+        f_pll_hz.to_bits(),
+        t_restart_s.to_bits(),
+        restart_max,
+        restart_window_s.to_bits(),
+    ];
     let mut w = [0; PARAM_WORDS];
     for (dst, src) in w.iter_mut().zip(head.iter().chain(&tail)) {
         *dst = *src;
@@ -302,6 +317,11 @@ pub fn params_from_words(w: &[u32; PARAM_WORDS]) -> Option<Params<f32>> {
         feedforward: ff_from_code(w[20], w[21])?,
         va: va_from_code(w[22])?,
         delay_compensation: w[23] != 0,
+        ramp_pu_per_s: f(24),
+        f_pll_hz: f(25),
+        t_restart_s: f(26),
+        restart_max: w[27],
+        restart_window_s: f(28),
     })
 }
 
@@ -342,16 +362,23 @@ const FAULTS: [Fault; 5] = [
 ];
 
 /// Status word: bits 0-7 the kind (0 disabled, 1 running, 2 limiting,
-/// 3 fault), bits 8-15 the detail (limiting: bit 8 current, bit 9 voltage;
-/// fault: its index in [`Fault`]'s declaration order), bit 16 the gates.
+/// 3 fault, 4 synchronising, 5 waiting for a restart), bits 8-15 the detail
+/// (limiting: bit 8 current, bit 9 voltage; fault and waiting: the fault's
+/// index in [`Fault`]'s declaration order), bit 16 the gates.
 pub fn status_word(status: Status, gates_enabled: bool) -> u32 {
     let (kind, detail) = match status {
         Status::Disabled => (0, 0),
         Status::Running => (1, 0),
         Status::Limiting { current, voltage } => (2, u32::from(current) | u32::from(voltage) << 1),
-        Status::Fault(f) => (3, FAULTS.iter().position(|&g| g == f).unwrap_or(0) as u32),
+        Status::Fault(f) => (3, fault_index(f)),
+        Status::Synchronising => (4, 0),
+        Status::Waiting(f) => (5, fault_index(f)),
     };
     kind | detail << 8 | u32::from(gates_enabled) << 16
+}
+
+fn fault_index(f: Fault) -> u32 {
+    FAULTS.iter().position(|&g| g == f).unwrap_or(0) as u32
 }
 
 /// Inverse of [`status_word`].
@@ -365,6 +392,8 @@ pub fn status_from_word(w: u32) -> Option<(Status, bool)> {
             voltage: detail & 2 != 0,
         },
         3 => Status::Fault(*FAULTS.get(detail as usize)?),
+        4 => Status::Synchronising,
+        5 => Status::Waiting(*FAULTS.get(detail as usize)?),
         _ => return None,
     };
     Some((status, w & 1 << 16 != 0))

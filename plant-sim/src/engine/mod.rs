@@ -116,7 +116,11 @@ pub enum StatusCode {
     LimitingVoltage,
     /// Both limited.
     LimitingBoth,
-    /// Latched fault (gates blocked).
+    /// The firmware's PLL is synchronising before enable (gates blocked).
+    Synchronising,
+    /// Tripped, waiting for the automatic restart (gates blocked).
+    Waiting(Fault),
+    /// The tripping tick, or a latched fault (gates blocked).
     Fault(Fault),
 }
 
@@ -132,6 +136,8 @@ impl StatusCode {
             } => StatusCode::LimitingBoth,
             Status::Limiting { current: true, .. } => StatusCode::LimitingCurrent,
             Status::Limiting { .. } => StatusCode::LimitingVoltage,
+            Status::Synchronising => StatusCode::Synchronising,
+            Status::Waiting(f) => StatusCode::Waiting(f),
             Status::Fault(f) => StatusCode::Fault(f),
         }
     }
@@ -150,6 +156,12 @@ impl StatusCode {
             StatusCode::Fault(Fault::VoltageOutOfRange) => "fault_voltage",
             StatusCode::Fault(Fault::DcLinkOutOfRange) => "fault_dc_link",
             StatusCode::Fault(Fault::NonFiniteState) => "fault_non_finite_state",
+            StatusCode::Synchronising => "synchronising",
+            StatusCode::Waiting(Fault::NonFiniteMeasurement) => "waiting_non_finite",
+            StatusCode::Waiting(Fault::Overcurrent) => "waiting_overcurrent",
+            StatusCode::Waiting(Fault::VoltageOutOfRange) => "waiting_voltage",
+            StatusCode::Waiting(Fault::DcLinkOutOfRange) => "waiting_dc_link",
+            StatusCode::Waiting(Fault::NonFiniteState) => "waiting_non_finite_state",
         }
     }
 

@@ -157,11 +157,27 @@ fn a_trip_blocks_the_converter_and_its_current_dies_out() {
     assert_eq!(fault.fault, gfm_firmware::Fault::Overcurrent);
     assert!(fault.t_s >= 2.0 && fault.t_s < 2.1, "{fault:?}");
     let k = ticks_until(fault.t_s, s.ts_s()) as usize;
-    // From the period after the trip on, the branch current is zero.
-    for x in &trace.samples[k + 1..] {
+    // From the period after the trip until the firmware's automatic
+    // restart enables the gates again, the branch current is zero.
+    let blocked: Vec<_> = trace.samples[k + 1..]
+        .iter()
+        .take_while(|x| !x.status.is_active())
+        .collect();
+    assert!(
+        blocked.len() as f64 * s.ts_s() >= s.converter.t_restart_s,
+        "blocked for {} periods only",
+        blocked.len()
+    );
+    for x in blocked {
         let i = (x.i_dq_pu[0].powi(2) + x.i_dq_pu[1].powi(2)).sqrt();
-        assert!(i < 1e-9, "{} pu at {} s", i, x.t_s);
-        assert!(matches!(x.status, StatusCode::Fault(_)));
+        // Zero up to the rounding of the deadbeat solve on copies of the
+        // plant (SI states near 2 pu of Table I: residuals of 3e-10 to
+        // 1.3e-9 pu).
+        assert!(i < 1e-8, "{} pu at {} s", i, x.t_s);
+        assert!(matches!(
+            x.status,
+            StatusCode::Fault(_) | StatusCode::Waiting(_) | StatusCode::Synchronising
+        ));
     }
 }
 

@@ -441,6 +441,11 @@ overlay!(ConverterSpec {
     v_dc_min_pu,
     v_dc_max_pu,
     delay_compensation,
+    ramp_pu_per_s,
+    f_pll_hz,
+    t_restart_s,
+    restart_max,
+    restart_window_s,
     v_dc_v,
 });
 
@@ -765,6 +770,11 @@ fn converter_params(c: &ConverterSpec, n: &Namer<'_>) -> Result<Params<f64>, Sce
         v_dc_min_pu: get!(v_dc_min_pu),
         v_dc_max_pu: get!(v_dc_max_pu),
         delay_compensation: get!(delay_compensation),
+        ramp_pu_per_s: get!(ramp_pu_per_s),
+        f_pll_hz: get!(f_pll_hz),
+        t_restart_s: get!(t_restart_s),
+        restart_max: get!(restart_max),
+        restart_window_s: get!(restart_window_s),
     })
 }
 

@@ -84,6 +84,11 @@ pub struct ConverterSpec {
     pub v_dc_min_pu: Option<f64>,
     pub v_dc_max_pu: Option<f64>,
     pub delay_compensation: Option<bool>,
+    pub ramp_pu_per_s: Option<f64>,
+    pub f_pll_hz: Option<f64>,
+    pub t_restart_s: Option<f64>,
+    pub restart_max: Option<u32>,
+    pub restart_window_s: Option<f64>,
     pub v_dc_v: Option<f64>,
 }
 
