@@ -14,6 +14,15 @@
  *   E <tick> <result> <param> <message>                a refused call's error
  *   T <tick> <i_a i_b i_c v_a v_b v_c v_dc bits> <d_a d_b d_c bits>
  *     <gates> <e_d bits> <e_q bits> <status> <fault> <cur lim> <volt lim>
+ *     <supervisor state> <its fault> <restarts used> <window ticks left>
+ *     <P_r bits> <Q_r bits>   (the last two: the references in force)
+ *
+ * The schedule: start() with the built-in PLL on a grid at an unknown
+ * angle, the ramp to the references, a refused reference, f_ff changes,
+ * an overcurrent spike on one current sample (a trip, the wait, the
+ * re-synchronisation and the ramp of the automatic restart), a grid phase
+ * jump, a sag (current limiting), a non-finite sample (latched), reset()
+ * and a restart with set_angle() + enable().
  *   X <ticks>                                           end
  *
  * Usage: gfm_closed_loop [table-i | table-ii-5kw | user] [ticks]
@@ -64,6 +73,9 @@ int main(int argc, char **argv) {
         p = gfm_params_table_i();
     } else if (strcmp(set, "table-ii-5kw") == 0) {
         p = gfm_params_table_ii_5kw();
+        /* 20 000 ticks are 0.4 s at 50 kHz: a shorter wait, so that the
+         * automatic restart fits in the run. */
+        p.t_restart_s = 0.02f;
     } else if (strcmp(set, "user") == 0) {
         /* A user's converter: 10 kW, 400 V, 20 kHz, conventional VA,
          * delay compensation on. */
@@ -78,6 +90,12 @@ int main(int argc, char **argv) {
         p.f_pqreg_hz = 2.0f;
         p.va_design = GFM_VA_DESIGN_CONVENTIONAL;
         p.delay_compensation = 1;
+        /* Its own supervisor settings. */
+        p.ramp_pu_per_s = 5.0f;
+        p.f_pll_hz = 30.0f;
+        p.t_restart_s = 0.05f;
+        p.restart_max = 2;
+        p.restart_window_s = 10.0f;
     } else {
         fprintf(stderr, "unknown parameter set %s\n", set);
         return 2;
@@ -107,6 +125,7 @@ int main(int argc, char **argv) {
     const float ts = 1.0f / p.f_s_hz;
     const float v_peak = v_ll * 0.81649658f;
     const float v_dc = 2.0f * v_peak;
+    const float i_peak = s / (1.5f * v_peak);
     float theta_g = 0.3f, grid_amp = v_peak;
     float i[3] = {0.0f, 0.0f, 0.0f};
     float e_applied[3] = {0.0f, 0.0f, 0.0f};
@@ -115,10 +134,9 @@ int main(int argc, char **argv) {
     for (long n = 0; n < ticks; n++) {
         /* The command schedule (the main loop's calls in an application). */
         if (n == 0) {
-            must(n, "set_angle", theta_g, 0.0f, gfm_set_angle(&controller, theta_g), NULL);
-            must(n, "set_power_references", 0.0f, 0.0f,
-                 gfm_set_power_references(&controller, 0.0f, 0.0f, &err), &err);
-            must(n, "enable", 0.0f, 0.0f, gfm_enable(&controller), NULL);
+            must(n, "set_power_references", 0.3f, 0.1f,
+                 gfm_set_power_references(&controller, 0.3f, 0.1f, &err), &err);
+            must(n, "start", 0.0f, 0.0f, gfm_start(&controller), NULL);
         } else if (n == ticks / 10) {
             must(n, "set_power_references", 0.5f, 0.1f,
                  gfm_set_power_references(&controller, 0.5f, 0.1f, &err), &err);
@@ -158,6 +176,9 @@ int main(int argc, char **argv) {
             m.i_abc_a[k] = i[k];
         }
         m.v_dc_v = v_dc;
+        if (n == 3 * ticks / 10) {
+            m.i_abc_a[0] = 3.0f * p.i_trip_pu * i_peak; /* overcurrent: a restart */
+        }
         if (n == 3 * ticks / 4) {
             m.i_abc_a[1] = NAN; /* a broken sample: latched fault */
         }
@@ -173,10 +194,24 @@ int main(int argc, char **argv) {
         for (int k = 0; k < 3; k++) printf(" %08lx", (unsigned long)bits(m.v_abc_v[k]));
         printf(" %08lx", (unsigned long)bits(m.v_dc_v));
         for (int k = 0; k < 3; k++) printf(" %08lx", (unsigned long)bits(out.duty[k]));
-        printf(" %lu %08lx %08lx %lu %lu %lu %lu\n", (unsigned long)out.gates_enabled,
+        printf(" %lu %08lx %08lx %lu %lu %lu %lu", (unsigned long)out.gates_enabled,
                (unsigned long)bits(out.e_ref_d_v), (unsigned long)bits(out.e_ref_q_v),
                (unsigned long)out.status, (unsigned long)out.fault,
                (unsigned long)out.current_limited, (unsigned long)out.voltage_limited);
+        {
+            GfmSupervisorState sv;
+            float p_r, q_r;
+            if (gfm_get_supervisor(&controller, &sv) != GFM_RESULT_OK ||
+                gfm_get_power_references_in_force(&controller, &p_r, &q_r) != GFM_RESULT_OK) {
+                fprintf(stderr, "tick %ld: a getter failed\n", n);
+                return 1;
+            }
+            printf(" %lu %lu %lu %lu %08lx %08lx", (unsigned long)sv.state,
+                   (unsigned long)sv.fault, (unsigned long)sv.restarts_used,
+                   (unsigned long)sv.restart_window_left_ticks, (unsigned long)bits(p_r),
+                   (unsigned long)bits(q_r));
+        }
+        printf("\n");
 
         /* The plant over one period, with last tick's converter voltage
          * (the one-period computation delay). */

@@ -21,7 +21,7 @@
 #define GFM_CONTROLLER_ALIGN 8
 
 // Version of this ABI (the layout of the structs and the codes).
-#define GFM_ABI_VERSION 1
+#define GFM_ABI_VERSION 2
 
 // Bytes of [`GfmParamError::param`] (the field name, NUL-terminated).
 #define GFM_PARAM_NAME_LEN 24
@@ -98,8 +98,17 @@ enum GfmStatus
   // Running with the current or voltage reference limited (see the
   // `current_limited` and `voltage_limited` flags of [`GfmOutput`]).
   GFM_STATUS_LIMITING = 2,
-  // Latched fault: duties 0.5, gates off until `gfm_reset`.
+  // Tripped (the `fault` field says why): duties 0.5, gates off. On the
+  // tick of a trip while running; afterwards `GFM_STATUS_WAITING` if the
+  // restart budget allows an automatic restart, else this status until
+  // `gfm_reset` (latched).
   GFM_STATUS_FAULT = 3,
+  // The built-in SRF-PLL is locking onto the PCC voltage, after
+  // `gfm_start` or before an automatic restart: duties 0.5, gates off.
+  GFM_STATUS_SYNCHRONISING = 4,
+  // Tripped on the fault in `fault`, waiting `t_restart_s` before
+  // re-synchronising: duties 0.5, gates off.
+  GFM_STATUS_WAITING = 5,
   // A status this ABI version does not name.
   GFM_STATUS_OTHER = 255,
 };
@@ -138,6 +147,34 @@ enum GfmFault
 typedef enum GfmFault GfmFault;
 #else
 typedef uint32_t GfmFault;
+#endif // __STDC_VERSION__ >= 202311L
+#endif // __cplusplus
+
+// Supervisor states for [`GfmSupervisorState::state`].
+enum GfmSupervisor
+#if defined(__cplusplus) || __STDC_VERSION__ >= 202311L
+  : uint32_t
+#endif // defined(__cplusplus) || __STDC_VERSION__ >= 202311L
+ {
+  // Not started: gates off.
+  GFM_SUPERVISOR_DISABLED = 0,
+  // The PLL is locking onto the PCC voltage: gates off.
+  GFM_SUPERVISOR_SYNCHRONISING = 1,
+  // Control running, gates on.
+  GFM_SUPERVISOR_RUNNING = 2,
+  // Tripped on a restartable fault, waiting `t_restart_s`: gates off.
+  GFM_SUPERVISOR_WAITING = 3,
+  // Latched fault (no restart left, or not restartable): gates off
+  // until `gfm_reset`.
+  GFM_SUPERVISOR_LATCHED = 4,
+  // A state this ABI version does not name.
+  GFM_SUPERVISOR_OTHER = 255,
+};
+#ifndef __cplusplus
+#if __STDC_VERSION__ >= 202311L
+typedef enum GfmSupervisor GfmSupervisor;
+#else
+typedef uint32_t GfmSupervisor;
 #endif // __STDC_VERSION__ >= 202311L
 #endif // __cplusplus
 
@@ -210,6 +247,17 @@ typedef struct {
   float v_dc_max_pu;
   // Non-zero: rotate the output by `1.5 omega T_s`.
   uint32_t delay_compensation;
+  // Rate limit of the power references in force [pu/s].
+  float ramp_pu_per_s;
+  // Bandwidth of the start-up SRF-PLL [Hz].
+  float f_pll_hz;
+  // Wait after a restartable trip before re-synchronising [s].
+  float t_restart_s;
+  // Automatic restarts allowed within `restart_window_s` (`0`: every
+  // trip latches).
+  uint32_t restart_max;
+  // The window of `restart_max`, from the first restart of a series [s].
+  float restart_window_s;
 } GfmParams;
 
 // A refused parameter, filled by the calls that validate.
@@ -260,13 +308,27 @@ typedef struct {
   float e_ref_q_v;
   // The status.
   GfmStatus status;
-  // The fault when `status` is `GFM_STATUS_FAULT`, else `GFM_FAULT_NONE`.
+  // The fault when `status` is `GFM_STATUS_FAULT` or `GFM_STATUS_WAITING`,
+  // else `GFM_FAULT_NONE`.
   GfmFault fault;
   // Non-zero: the current reference was limited.
   uint32_t current_limited;
   // Non-zero: the voltage reference was limited to the modulator's range.
   uint32_t voltage_limited;
 } GfmOutput;
+
+// Where the supervisor is, from `gfm_get_supervisor`.
+typedef struct {
+  // The state.
+  GfmSupervisor state;
+  // The fault of `GFM_SUPERVISOR_WAITING` or `GFM_SUPERVISOR_LATCHED`,
+  // else `GFM_FAULT_NONE`.
+  GfmFault fault;
+  // Automatic restarts taken in the present window.
+  uint32_t restarts_used;
+  // Ticks left in the present restart window (`0`: no window open).
+  uint32_t restart_window_left_ticks;
+} GfmSupervisorState;
 
 // Internal signals of the last tick.
 typedef struct {
@@ -352,18 +414,32 @@ GfmResult gfm_set_power_references(GfmController *c,
 // As `gfm_set_power_references`.
 GfmResult gfm_set_feedforward(GfmController *c, float f_ff_hz, GfmParamError *error);
 
-// Sets the angle `theta` [rad] (synchronisation before enabling, from a
-// PLL on the PCC voltage); non-finite values are ignored.
+// Sets the angle `theta` [rad] before `gfm_enable`, from an
+// application's own PLL (`gfm_start` uses the built-in one instead);
+// non-finite values are ignored.
 //
 // # Safety
 // `c` is an initialised controller not in use by another call.
 GfmResult gfm_set_angle(GfmController *c, float theta_rad);
 
-// Starts control on the next tick (no effect while a fault is latched).
+// Starts control on the next tick at the angle set, with the power
+// references set in force at once: no pre-synchronisation and no ramp
+// (see `gfm_start`). Only from the disabled state (no effect while
+// synchronising, waiting or latched).
 //
 // # Safety
 // `c` is an initialised controller not in use by another call.
 GfmResult gfm_enable(GfmController *c);
+
+// Start-up with pre-synchronisation: the built-in SRF-PLL locks onto the
+// measured PCC voltage (`GFM_STATUS_SYNCHRONISING`, gates off), then
+// control enables at the PLL's angle and frequency and the power
+// references in force ramp from zero to those set, at `ramp_pu_per_s`.
+// Only from the disabled state (no effect otherwise).
+//
+// # Safety
+// `c` is an initialised controller not in use by another call.
+GfmResult gfm_start(GfmController *c);
 
 // Stops control: from the next tick duties 0.5 and gates off.
 //
@@ -371,8 +447,9 @@ GfmResult gfm_enable(GfmController *c);
 // `c` is an initialised controller not in use by another call.
 GfmResult gfm_disable(GfmController *c);
 
-// Clears a latched fault and the controller's states; disabled afterwards
-// (`gfm_enable` again to restart).
+// Back to what `gfm_controller_init` built: disabled, no fault, restart
+// history cleared, every state zero (angle 0), power references (set and
+// in force) zero. Set the references again, then `gfm_start`.
 //
 // # Safety
 // `c` is an initialised controller not in use by another call.
@@ -385,7 +462,16 @@ GfmResult gfm_reset(GfmController *c);
 // points to a `GfmOutput`.
 GfmResult gfm_get_status(GfmController *c, GfmOutput *out);
 
-// The latched fault (`GFM_FAULT_NONE` if none).
+// Where the supervisor is: its state, the fault it waits on or latched,
+// the restarts taken in the present window.
+//
+// # Safety
+// `c` is an initialised controller not in use by another call; `out`
+// points to a `GfmSupervisorState`.
+GfmResult gfm_get_supervisor(GfmController *c, GfmSupervisorState *out);
+
+// The fault latched or waiting for its automatic restart
+// (`GFM_FAULT_NONE` if none).
 //
 // # Safety
 // `c` is an initialised controller not in use by another call; `out`
@@ -399,12 +485,20 @@ GfmResult gfm_get_fault(GfmController *c, GfmFault *out);
 // points to a `GfmTelemetry`.
 GfmResult gfm_get_telemetry(GfmController *c, GfmTelemetry *out);
 
-// The power references `P_r`, `Q_r` [pu] in use.
+// The power references set `P_r`, `Q_r` [pu] (the ramp's targets).
 //
 // # Safety
 // `c` is an initialised controller not in use by another call; `p_r_pu`
 // and `q_r_pu` point to `float`s.
 GfmResult gfm_get_power_references(GfmController *c, float *p_r_pu, float *q_r_pu);
+
+// The power references in force `P_r`, `Q_r` [pu]: those set, after the
+// ramp at `ramp_pu_per_s`.
+//
+// # Safety
+// `c` is an initialised controller not in use by another call; `p_r_pu`
+// and `q_r_pu` point to `float`s.
+GfmResult gfm_get_power_references_in_force(GfmController *c, float *p_r_pu, float *q_r_pu);
 
 #ifdef __cplusplus
 }  // extern "C"

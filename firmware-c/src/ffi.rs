@@ -18,8 +18,9 @@
 
 use crate::{
     GfmController, GfmFault, GfmMeasurements, GfmOutput, GfmParamError, GfmParams, GfmResult,
-    GfmTelemetry, Refusal, Slot, GFM_ABI_VERSION, GFM_CONTROLLER_ALIGN, MAGIC,
+    GfmSupervisorState, GfmTelemetry, Refusal, Slot, GFM_ABI_VERSION, GFM_CONTROLLER_ALIGN, MAGIC,
 };
+use gfm_firmware::Controller;
 
 /// A shared reference from a C pointer, or `ErrNullPointer`.
 ///
@@ -278,8 +279,9 @@ pub unsafe extern "C" fn gfm_set_feedforward(
     }
 }
 
-/// Sets the angle `theta` \[rad\] (synchronisation before enabling, from a
-/// PLL on the PCC voltage); non-finite values are ignored.
+/// Sets the angle `theta` \[rad\] before `gfm_enable`, from an
+/// application's own PLL (`gfm_start` uses the built-in one instead);
+/// non-finite values are ignored.
 ///
 /// # Safety
 /// `c` is an initialised controller not in use by another call.
@@ -294,7 +296,10 @@ pub unsafe extern "C" fn gfm_set_angle(c: *mut GfmController, theta_rad: f32) ->
     }
 }
 
-/// Starts control on the next tick (no effect while a fault is latched).
+/// Starts control on the next tick at the angle set, with the power
+/// references set in force at once: no pre-synchronisation and no ramp
+/// (see `gfm_start`). Only from the disabled state (no effect while
+/// synchronising, waiting or latched).
 ///
 /// # Safety
 /// `c` is an initialised controller not in use by another call.
@@ -304,6 +309,25 @@ pub unsafe extern "C" fn gfm_enable(c: *mut GfmController) -> GfmResult {
     unsafe {
         with_slot(c, |s| {
             s.controller.enable();
+            GfmResult::Ok
+        })
+    }
+}
+
+/// Start-up with pre-synchronisation: the built-in SRF-PLL locks onto the
+/// measured PCC voltage (`GFM_STATUS_SYNCHRONISING`, gates off), then
+/// control enables at the PLL's angle and frequency and the power
+/// references in force ramp from zero to those set, at `ramp_pu_per_s`.
+/// Only from the disabled state (no effect otherwise).
+///
+/// # Safety
+/// `c` is an initialised controller not in use by another call.
+#[no_mangle]
+pub unsafe extern "C" fn gfm_start(c: *mut GfmController) -> GfmResult {
+    // SAFETY: the function's contract.
+    unsafe {
+        with_slot(c, |s| {
+            s.controller.start();
             GfmResult::Ok
         })
     }
@@ -324,8 +348,9 @@ pub unsafe extern "C" fn gfm_disable(c: *mut GfmController) -> GfmResult {
     }
 }
 
-/// Clears a latched fault and the controller's states; disabled afterwards
-/// (`gfm_enable` again to restart).
+/// Back to what `gfm_controller_init` built: disabled, no fault, restart
+/// history cleared, every state zero (angle 0), power references (set and
+/// in force) zero. Set the references again, then `gfm_start`.
 ///
 /// # Safety
 /// `c` is an initialised controller not in use by another call.
@@ -351,7 +376,23 @@ pub unsafe extern "C" fn gfm_get_status(c: *mut GfmController, out: *mut GfmOutp
     unsafe { with_slot(c, |s| required(out, s.last_output())) }
 }
 
-/// The latched fault (`GFM_FAULT_NONE` if none).
+/// Where the supervisor is: its state, the fault it waits on or latched,
+/// the restarts taken in the present window.
+///
+/// # Safety
+/// `c` is an initialised controller not in use by another call; `out`
+/// points to a `GfmSupervisorState`.
+#[no_mangle]
+pub unsafe extern "C" fn gfm_get_supervisor(
+    c: *mut GfmController,
+    out: *mut GfmSupervisorState,
+) -> GfmResult {
+    // SAFETY: the function's contract.
+    unsafe { with_slot(c, |s| required(out, s.supervisor())) }
+}
+
+/// The fault latched or waiting for its automatic restart
+/// (`GFM_FAULT_NONE` if none).
 ///
 /// # Safety
 /// `c` is an initialised controller not in use by another call; `out`
@@ -376,7 +417,7 @@ pub unsafe extern "C" fn gfm_get_telemetry(
     unsafe { with_slot(c, |s| required(out, s.telemetry())) }
 }
 
-/// The power references `P_r`, `Q_r` \[pu\] in use.
+/// The power references set `P_r`, `Q_r` \[pu\] (the ramp's targets).
 ///
 /// # Safety
 /// `c` is an initialised controller not in use by another call; `p_r_pu`
@@ -387,17 +428,48 @@ pub unsafe extern "C" fn gfm_get_power_references(
     p_r_pu: *mut f32,
     q_r_pu: *mut f32,
 ) -> GfmResult {
-    if p_r_pu.is_null() || q_r_pu.is_null() {
+    // SAFETY: the function's contract.
+    unsafe { pair(c, p_r_pu, q_r_pu, Controller::power_references) }
+}
+
+/// The power references in force `P_r`, `Q_r` \[pu\]: those set, after the
+/// ramp at `ramp_pu_per_s`.
+///
+/// # Safety
+/// `c` is an initialised controller not in use by another call; `p_r_pu`
+/// and `q_r_pu` point to `float`s.
+#[no_mangle]
+pub unsafe extern "C" fn gfm_get_power_references_in_force(
+    c: *mut GfmController,
+    p_r_pu: *mut f32,
+    q_r_pu: *mut f32,
+) -> GfmResult {
+    // SAFETY: the function's contract.
+    unsafe { pair(c, p_r_pu, q_r_pu, Controller::power_references_in_force) }
+}
+
+/// Writes `get(controller)` to `a` and `b`.
+///
+/// # Safety
+/// `c` is an initialised controller not in use by another call; `a` and
+/// `b` are null or point to `float`s.
+unsafe fn pair(
+    c: *mut GfmController,
+    a: *mut f32,
+    b: *mut f32,
+    get: impl FnOnce(&Controller<f32>) -> (f32, f32),
+) -> GfmResult {
+    if a.is_null() || b.is_null() {
         return GfmResult::ErrNullPointer;
     }
     // SAFETY: the function's contract.
     unsafe {
         with_slot(c, |s| {
-            let (p, q) = s.controller.power_references();
+            let (x, y) = get(&s.controller);
             // SAFETY: both non-null and valid by the contract.
-            output(p_r_pu, p);
+            output(a, x);
             // SAFETY: as above.
-            required(q_r_pu, q)
+            required(b, y)
         })
     }
 }

@@ -31,7 +31,7 @@ use core::ffi::c_char;
 use core::fmt::Write as _;
 use gfm_firmware::{
     Controller, Fault, Feedforward, Measurements, Output, ParamError, Params, Reason, Status,
-    VaDesign, TABLE_I, TABLE_II_5KW,
+    Supervisor, VaDesign, TABLE_I, TABLE_II_5KW,
 };
 
 #[allow(unsafe_code)]
@@ -46,7 +46,7 @@ pub const GFM_CONTROLLER_SIZE: usize = GFM_CONTROLLER_WORDS * 8;
 /// Alignment of a [`GfmController`] in bytes.
 pub const GFM_CONTROLLER_ALIGN: usize = 8;
 /// Version of this ABI (the layout of the structs and the codes).
-pub const GFM_ABI_VERSION: u32 = 1;
+pub const GFM_ABI_VERSION: u32 = 2;
 /// Bytes of [`GfmParamError::param`] (the field name, NUL-terminated).
 pub const GFM_PARAM_NAME_LEN: usize = 24;
 /// Bytes of [`GfmParamError::message`] (NUL-terminated, truncated if longer).
@@ -87,8 +87,17 @@ pub enum GfmStatus {
     /// Running with the current or voltage reference limited (see the
     /// `current_limited` and `voltage_limited` flags of [`GfmOutput`]).
     Limiting = 2,
-    /// Latched fault: duties 0.5, gates off until `gfm_reset`.
+    /// Tripped (the `fault` field says why): duties 0.5, gates off. On the
+    /// tick of a trip while running; afterwards `GFM_STATUS_WAITING` if the
+    /// restart budget allows an automatic restart, else this status until
+    /// `gfm_reset` (latched).
     Fault = 3,
+    /// The built-in SRF-PLL is locking onto the PCC voltage, after
+    /// `gfm_start` or before an automatic restart: duties 0.5, gates off.
+    Synchronising = 4,
+    /// Tripped on the fault in `fault`, waiting `t_restart_s` before
+    /// re-synchronising: duties 0.5, gates off.
+    Waiting = 5,
     /// A status this ABI version does not name.
     Other = 255,
 }
@@ -198,6 +207,51 @@ pub struct GfmParams {
     pub v_dc_max_pu: f32,
     /// Non-zero: rotate the output by `1.5 omega T_s`.
     pub delay_compensation: u32,
+    /// Rate limit of the power references in force \[pu/s\].
+    pub ramp_pu_per_s: f32,
+    /// Bandwidth of the start-up SRF-PLL \[Hz\].
+    pub f_pll_hz: f32,
+    /// Wait after a restartable trip before re-synchronising \[s\].
+    pub t_restart_s: f32,
+    /// Automatic restarts allowed within `restart_window_s` (`0`: every
+    /// trip latches).
+    pub restart_max: u32,
+    /// The window of `restart_max`, from the first restart of a series \[s\].
+    pub restart_window_s: f32,
+}
+
+/// Supervisor states for [`GfmSupervisorState::state`].
+#[repr(u32)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GfmSupervisor {
+    /// Not started: gates off.
+    Disabled = 0,
+    /// The PLL is locking onto the PCC voltage: gates off.
+    Synchronising = 1,
+    /// Control running, gates on.
+    Running = 2,
+    /// Tripped on a restartable fault, waiting `t_restart_s`: gates off.
+    Waiting = 3,
+    /// Latched fault (no restart left, or not restartable): gates off
+    /// until `gfm_reset`.
+    Latched = 4,
+    /// A state this ABI version does not name.
+    Other = 255,
+}
+
+/// Where the supervisor is, from `gfm_get_supervisor`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct GfmSupervisorState {
+    /// The state.
+    pub state: GfmSupervisor,
+    /// The fault of `GFM_SUPERVISOR_WAITING` or `GFM_SUPERVISOR_LATCHED`,
+    /// else `GFM_FAULT_NONE`.
+    pub fault: GfmFault,
+    /// Automatic restarts taken in the present window.
+    pub restarts_used: u32,
+    /// Ticks left in the present restart window (`0`: no window open).
+    pub restart_window_left_ticks: u32,
 }
 
 /// Why the safe API refused a value (converted to a [`GfmParamError`] at
@@ -266,7 +320,8 @@ pub struct GfmOutput {
     pub e_ref_q_v: f32,
     /// The status.
     pub status: GfmStatus,
-    /// The fault when `status` is `GFM_STATUS_FAULT`, else `GFM_FAULT_NONE`.
+    /// The fault when `status` is `GFM_STATUS_FAULT` or `GFM_STATUS_WAITING`,
+    /// else `GFM_FAULT_NONE`.
     pub fault: GfmFault,
     /// Non-zero: the current reference was limited.
     pub current_limited: u32,
@@ -344,6 +399,11 @@ impl GfmParams {
             v_dc_min_pu: c(p.v_dc_min_pu),
             v_dc_max_pu: c(p.v_dc_max_pu),
             delay_compensation: u32::from(p.delay_compensation),
+            ramp_pu_per_s: c(p.ramp_pu_per_s),
+            f_pll_hz: c(p.f_pll_hz),
+            t_restart_s: c(p.t_restart_s),
+            restart_max: p.restart_max,
+            restart_window_s: c(p.restart_window_s),
         }
     }
 
@@ -358,11 +418,7 @@ impl GfmParams {
     }
 
     /// The `f32` parameter set; an unknown `va_design` code is refused.
-    /// The supervisor's settings (`ramp_pu_per_s`, `f_pll_hz`,
-    /// `t_restart_s`, `restart_max`, `restart_window_s`) are not in the C
-    /// struct yet: they are the firmware's defaults (those of `TABLE_I`).
     pub fn to_params(&self) -> Result<Params<f32>, Refusal> {
-        let defaults = Params::<f32>::from_f64(&gfm_firmware::TABLE_I);
         let va = match self.va_design {
             0 => VaDesign::Conventional,
             1 => VaDesign::Imc,
@@ -392,7 +448,11 @@ impl GfmParams {
             v_dc_min_pu: self.v_dc_min_pu,
             v_dc_max_pu: self.v_dc_max_pu,
             delay_compensation: self.delay_compensation != 0,
-            ..defaults
+            ramp_pu_per_s: self.ramp_pu_per_s,
+            f_pll_hz: self.f_pll_hz,
+            t_restart_s: self.t_restart_s,
+            restart_max: self.restart_max,
+            restart_window_s: self.restart_window_s,
         })
     }
 
@@ -540,6 +600,8 @@ impl From<&Output<f32>> for GfmOutput {
             Status::Running => (GfmStatus::Running, None, false, false),
             Status::Limiting { current, voltage } => (GfmStatus::Limiting, None, current, voltage),
             Status::Fault(f) => (GfmStatus::Fault, Some(f), false, false),
+            Status::Synchronising => (GfmStatus::Synchronising, None, false, false),
+            Status::Waiting(f) => (GfmStatus::Waiting, Some(f), false, false),
             #[allow(unreachable_patterns)]
             _ => (GfmStatus::Other, None, false, false),
         };
@@ -608,7 +670,27 @@ impl Slot {
             .map_err(Refusal::Param)
     }
 
-    /// The latched fault.
+    /// Where the supervisor is.
+    pub fn supervisor(&self) -> GfmSupervisorState {
+        let (state, fault) = match self.controller.supervisor() {
+            Supervisor::Disabled => (GfmSupervisor::Disabled, None),
+            Supervisor::Synchronising => (GfmSupervisor::Synchronising, None),
+            Supervisor::Running => (GfmSupervisor::Running, None),
+            Supervisor::Waiting { fault } => (GfmSupervisor::Waiting, Some(fault)),
+            Supervisor::Latched { fault } => (GfmSupervisor::Latched, Some(fault)),
+            #[allow(unreachable_patterns)]
+            _ => (GfmSupervisor::Other, None),
+        };
+        let budget = self.controller.restart_budget();
+        GfmSupervisorState {
+            state,
+            fault: fault_code(fault),
+            restarts_used: budget.used,
+            restart_window_left_ticks: budget.window_left,
+        }
+    }
+
+    /// The fault latched or waiting for its restart.
     pub fn fault(&self) -> GfmFault {
         fault_code(self.controller.fault())
     }

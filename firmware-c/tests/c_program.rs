@@ -10,7 +10,7 @@
 //!
 //! A missing tool skips a test with a line on stderr, unless `CI` is set.
 
-use gfm_firmware::{Controller, Fault, Feedforward, Measurements, Status};
+use gfm_firmware::{Controller, Fault, Feedforward, Measurements, Status, Supervisor};
 use gfm_firmware_c::{GfmController, GfmOutput, GfmParams};
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -151,6 +151,11 @@ fn params_from_words(w: &[u32]) -> GfmParams {
         v_dc_min_pu: g(20),
         v_dc_max_pu: g(21),
         delay_compensation: w[22],
+        ramp_pu_per_s: g(23),
+        f_pll_hz: g(24),
+        t_restart_s: g(25),
+        restart_max: w[26],
+        restart_window_s: g(27),
     }
 }
 
@@ -162,12 +167,21 @@ struct Coverage {
     current_limited: usize,
     fault: usize,
     disabled: usize,
+    /// Synchronising ticks before the first running tick (start()).
+    synchronising_at_start: usize,
+    /// Synchronising ticks after a trip (the automatic restart).
+    synchronising_after_trip: usize,
+    waiting: usize,
+    /// Ticks with the references in force below those set while running
+    /// (the ramp).
+    ramping: usize,
+    /// Most restarts taken in a window.
+    restarts: u32,
     refused_calls: usize,
 }
 
-/// The C status and fault codes of a Rust output (the header's values).
-fn codes(s: Status) -> (u32, u32, u32, u32) {
-    let fault = |f: Fault| match f {
+fn fault_code(f: Fault) -> u32 {
+    match f {
         Fault::NonFiniteMeasurement => 1,
         Fault::Overcurrent => 2,
         Fault::VoltageOutOfRange => 3,
@@ -175,14 +189,32 @@ fn codes(s: Status) -> (u32, u32, u32, u32) {
         Fault::NonFiniteState => 5,
         #[allow(unreachable_patterns)]
         _ => 255,
-    };
+    }
+}
+
+/// The C status and fault codes of a Rust output (the header's values).
+fn codes(s: Status) -> (u32, u32, u32, u32) {
+    let fault = fault_code;
     match s {
         Status::Disabled => (0, 0, 0, 0),
         Status::Running => (1, 0, 0, 0),
         Status::Limiting { current, voltage } => (2, 0, u32::from(current), u32::from(voltage)),
         Status::Fault(f) => (3, fault(f), 0, 0),
+        Status::Synchronising => (4, 0, 0, 0),
+        Status::Waiting(f) => (5, fault(f), 0, 0),
         #[allow(unreachable_patterns)]
         _ => (255, 0, 0, 0),
+    }
+}
+
+/// The C supervisor state and fault codes (the header's values).
+fn supervisor_codes(s: Supervisor) -> (u32, u32) {
+    match s {
+        Supervisor::Disabled => (0, 0),
+        Supervisor::Synchronising => (1, 0),
+        Supervisor::Running => (2, 0),
+        Supervisor::Waiting { fault } => (3, fault_code(fault)),
+        Supervisor::Latched { fault } => (4, fault_code(fault)),
     }
 }
 
@@ -238,6 +270,10 @@ fn replay(transcript: &str, expect_ticks: usize) -> Coverage {
                         c.enable();
                         Ok(())
                     }
+                    "start" => {
+                        c.start();
+                        Ok(())
+                    }
                     "reset" => {
                         c.reset();
                         Ok(())
@@ -271,14 +307,22 @@ fn replay(transcript: &str, expect_ticks: usize) -> Coverage {
                 };
                 let o = c.tick(&m);
                 let (status, fault, cl, vl) = codes(o.status);
+                let (sv, sv_fault) = supervisor_codes(c.supervisor());
+                let budget = c.restart_budget();
+                let (p_r, q_r) = c.power_references_in_force();
                 let rust = format!(
-                    "{:08x} {:08x} {:08x} {} {:08x} {:08x} {status} {fault} {cl} {vl}",
+                    "{:08x} {:08x} {:08x} {} {:08x} {:08x} {status} {fault} {cl} {vl} \
+                     {sv} {sv_fault} {} {} {:08x} {:08x}",
                     o.duty[0].to_bits(),
                     o.duty[1].to_bits(),
                     o.duty[2].to_bits(),
                     u32::from(o.gates_enabled),
                     o.e_ref_dq_v.re.to_bits(),
                     o.e_ref_dq_v.im.to_bits(),
+                    budget.used,
+                    budget.window_left,
+                    p_r.to_bits(),
+                    q_r.to_bits(),
                 );
                 assert_eq!(w[9..].join(" "), rust, "tick {n}: C (left) vs Rust (right)");
                 cov.ticks += 1;
@@ -287,8 +331,18 @@ fn replay(transcript: &str, expect_ticks: usize) -> Coverage {
                     Status::Limiting { current: true, .. } => cov.current_limited += 1,
                     Status::Fault(_) => cov.fault += 1,
                     Status::Disabled => cov.disabled += 1,
+                    Status::Synchronising if cov.fault == 0 && cov.running == 0 => {
+                        cov.synchronising_at_start += 1
+                    }
+                    Status::Synchronising if cov.fault > 0 => cov.synchronising_after_trip += 1,
+                    Status::Waiting(_) => cov.waiting += 1,
                     _ => {}
                 }
+                let (target_p, _) = c.power_references();
+                if o.gates_enabled && p_r.abs() < target_p.abs() {
+                    cov.ramping += 1;
+                }
+                cov.restarts = cov.restarts.max(budget.used);
             }
             "X" => {
                 assert_eq!(w[1].parse::<usize>().unwrap(), expect_ticks);
@@ -308,6 +362,15 @@ fn check_coverage(set: &str, cov: &Coverage) {
         "{set}: the sag limits the current: {cov:?}"
     );
     assert!(cov.fault > 0 && cov.disabled == 0, "{set}: {cov:?}");
+    assert!(
+        cov.synchronising_at_start > 0,
+        "{set}: start() synchronises first: {cov:?}"
+    );
+    assert!(
+        cov.waiting > 0 && cov.synchronising_after_trip > 0 && cov.restarts == 1,
+        "{set}: the overcurrent trip restarts automatically: {cov:?}"
+    );
+    assert!(cov.ramping > 0, "{set}: the references ramp: {cov:?}");
     assert_eq!(cov.refused_calls, 2, "{set}: the two refused calls");
 }
 

@@ -340,6 +340,12 @@ impl<T: Real> Controller<T> {
         self.mode
     }
 
+    /// The automatic-restart budget: restarts taken in the present window
+    /// and the ticks left in it.
+    pub fn restart_budget(&self) -> RestartBudget {
+        self.restarts
+    }
+
     /// The synchroniser's state (angle, frequency, lock count).
     pub fn pll_state(&self) -> &PllState<T> {
         &self.pll_state
