@@ -12,7 +12,7 @@
 //! Skipped (with a message) when QEMU or the thumbv7em target is missing,
 //! unless `CI` is set: then it fails.
 
-use gfm_firmware::{Feedforward, Params, ParamsBuilder, VaDesign};
+use gfm_firmware::{Feedforward, Params, ParamsBuilder, Status, VaDesign};
 use hil_tests::pil::closed_loop::{self, ClosedLoop};
 use hil_tests::pil::protocol::{op, Config, HostBench, Machine, ParamSet, Record, Request};
 use hil_tests::pil::{
@@ -978,9 +978,10 @@ fn api_calls_are_timed_and_bounded() {
         ),
         ("user's, IMC", Configuration::User(user_params())),
     ];
-    // (label, call, a, b): `enable` is timed on a disabled controller (on a
-    // running one it does nothing), after a `DISABLE`.
-    let calls: [(&str, u32, f32, f32); 8] = [
+    // (label, call, a, b): `enable` and `start` are timed on a disabled
+    // controller (on a running one they do nothing), after a `DISABLE`; the
+    // two supervisor ticks on copies `prepare_call` puts in that state.
+    let calls: [(&str, u32, f32, f32); 11] = [
         (
             "set_power_references(0.4, 0.05)",
             call::SET_POWER_REFERENCES,
@@ -1009,7 +1010,28 @@ fn api_calls_are_timed_and_bounded() {
         ("set_angle(1.0)", call::SET_ANGLE, 1.0, 0.0),
         ("reset()", call::RESET, 0.0, 0.0),
         ("enable() (from disabled)", call::ENABLE, 0.0, 0.0),
+        ("start() (from disabled)", call::START, 0.0, 0.0),
+        (
+            "tick() while synchronising",
+            call::TICK_SYNCHRONISING,
+            0.3,
+            0.0,
+        ),
+        ("tick() while waiting", call::TICK_WAITING, 0.3, 0.0),
     ];
+    // The supervisor ticks are timed in the state they name.
+    for (_, cfg) in &columns {
+        let p = match cfg {
+            Configuration::User(p) => Params::<f32>::from_f64(p),
+            Configuration::Builtin(c) => Params::<f32>::from_f64(&c.set.params()),
+        };
+        let mut c = gfm_firmware::Controller::new(&p).expect("valid");
+        let m = hil_tests::pil::protocol::prepare_call(&mut c, call::TICK_SYNCHRONISING, 0.3, 0.0);
+        assert_eq!(c.tick(&m).status, Status::Synchronising);
+        let mut c = gfm_firmware::Controller::new(&p).expect("valid");
+        let m = hil_tests::pil::protocol::prepare_call(&mut c, call::TICK_WAITING, 0.3, 0.0);
+        assert!(matches!(c.tick(&m).status, Status::Waiting(_)));
+    }
     let recordings: Vec<Recording> = columns
         .iter()
         .map(|(name, cfg)| {
@@ -1032,7 +1054,7 @@ fn api_calls_are_timed_and_bounded() {
             rec.requests.splice(0..0, calibration);
             rec.expected.splice(0..0, calibration.map(|_| [0; 8]));
             for (label, c, a, b) in calls {
-                if c == call::ENABLE {
+                if c == call::ENABLE || c == call::START {
                     rec.requests.push(Request::Disable);
                     rec.expected.push(m.handle(&Request::Disable));
                 }

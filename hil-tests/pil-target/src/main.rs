@@ -88,6 +88,11 @@ extern "C" fn disable_into(c: &mut Controller<f32>, _: &Measurements<f32>, _: &m
 }
 
 #[inline(never)]
+extern "C" fn start_into(c: &mut Controller<f32>, _: &Measurements<f32>, _: &mut Output<f32>) {
+    c.start();
+}
+
+#[inline(never)]
 extern "C" fn reset_into(c: &mut Controller<f32>, _: &Measurements<f32>, _: &mut Output<f32>) {
     c.reset();
 }
@@ -116,12 +121,13 @@ struct Hardware {
 }
 
 impl Hardware {
-    /// SysTick counts of `f` run `repeats` times, each on its own copy of `c`.
+    /// SysTick counts of `f` run `repeats` times, each on its own copy of
+    /// `c` after `prepare` (which gives the measurements `f` reads).
     fn time_fn(
         &mut self,
         c: &Controller<f32>,
         f: TickFn,
-        m: &Measurements<f32>,
+        mut prepare: impl FnMut(&mut Controller<f32>) -> Measurements<f32>,
         repeats: u32,
     ) -> u32 {
         let copies = self
@@ -129,9 +135,12 @@ impl Hardware {
             .get_or_insert_with(|| core::array::from_fn(|_| c.clone()));
         let n = (repeats as usize).min(copies.len());
         let copies = &mut copies[..n];
+        let mut m = Measurements::default();
         for copy in copies.iter_mut() {
             copy.clone_from(c);
+            m = prepare(copy);
         }
+        let m = &m;
         let mut out = protocol::idle_output();
         let counts = timed(f, copies, m, &mut out);
         black_box(out);
@@ -160,7 +169,7 @@ impl Bench for Hardware {
         repeats: u32,
     ) -> u32 {
         let f: TickFn = if tick { tick_into } else { hw::empty_tick };
-        self.time_fn(c, f, m, repeats)
+        self.time_fn(c, f, |_| *m, repeats)
     }
 
     fn time_call(&mut self, c: &Controller<f32>, which: u32, a: f32, b: f32, repeats: u32) -> u32 {
@@ -171,13 +180,16 @@ impl Bench for Hardware {
             call::ENABLE => enable_into,
             call::DISABLE => disable_into,
             call::RESET => reset_into,
+            call::START => start_into,
+            call::TICK_SYNCHRONISING | call::TICK_WAITING => tick_into,
             _ => return protocol::NO_TIMING,
         };
-        let m = Measurements {
-            i_abc_a: [a, b, 0.0],
-            ..Default::default()
-        };
-        self.time_fn(c, f, &m, repeats)
+        self.time_fn(
+            c,
+            f,
+            |copy| protocol::prepare_call(copy, which, a, b),
+            repeats,
+        )
     }
 
     fn vfp(&mut self, op: u32, a: f32, b: f32, c: f32, fpscr: u32) -> (f32, u32) {

@@ -94,7 +94,7 @@ pub mod op {
 
 /// The controller calls `TIME_CALL` times, each `R` times on its own copy
 /// of the controller in its present state (which the call does not change),
-/// with the arguments `a`, `b`.
+/// prepared by [`prepare_call`], with the arguments `a`, `b`.
 pub mod call {
     /// `set_power_references(a, b)`.
     pub const SET_POWER_REFERENCES: u32 = 0;
@@ -108,15 +108,62 @@ pub mod call {
     pub const DISABLE: u32 = 4;
     /// `reset()`.
     pub const RESET: u32 = 5;
+    /// `start()`.
+    pub const START: u32 = 6;
+    /// `tick()` while synchronising: the copy is disabled and started, the
+    /// tick sees the nominal PCC voltage at angle `a` (the PLL's first tick).
+    pub const TICK_SYNCHRONISING: u32 = 7;
+    /// `tick()` while waiting for a restart: the copy is disabled, enabled
+    /// and tripped by one overcurrent tick; the timed tick sees the nominal
+    /// PCC voltage at angle `a`.
+    pub const TICK_WAITING: u32 = 8;
     /// Every call, with its name.
-    pub const ALL: [(u32, &str); 6] = [
+    pub const ALL: [(u32, &str); 9] = [
         (SET_POWER_REFERENCES, "set_power_references"),
         (SET_FEEDFORWARD, "set_feedforward"),
         (SET_ANGLE, "set_angle"),
         (ENABLE, "enable"),
         (DISABLE, "disable"),
         (RESET, "reset"),
+        (START, "start"),
+        (TICK_SYNCHRONISING, "tick (synchronising)"),
+        (TICK_WAITING, "tick (waiting)"),
     ];
+}
+
+/// Puts a copy of the controller where `call` is timed (see [`call`]) and
+/// gives the measurements the timed function reads: for the ticks, the
+/// nominal PCC voltage at angle `a`, no current, the nominal dc link
+/// (`2 V_peak`); for the other calls `a`, `b` in `i_abc_a[0]`, `[1]`.
+pub fn prepare_call(c: &mut Controller<f32>, which: u32, a: f32, b: f32) -> Measurements<f32> {
+    let v_peak = c.design().bases.v_peak_v;
+    let phase = |k: f32| v_peak * gfm_firmware::sin_cos(a - k * 2.094_395_1).1;
+    let nominal = Measurements {
+        i_abc_a: [0.0; 3],
+        v_abc_v: [phase(0.0), phase(1.0), phase(2.0)],
+        v_dc_v: 2.0 * v_peak,
+    };
+    match which {
+        call::TICK_SYNCHRONISING => {
+            c.disable();
+            c.start();
+            nominal
+        }
+        call::TICK_WAITING => {
+            c.disable();
+            c.enable();
+            let trip = c.design().limits.i_trip_a;
+            c.tick(&Measurements {
+                i_abc_a: [2.0 * trip, -trip, -trip],
+                ..nominal
+            });
+            nominal
+        }
+        _ => Measurements {
+            i_abc_a: [a, b, 0.0],
+            ..Default::default()
+        },
+    }
 }
 
 /// Which built-in parameter set.
