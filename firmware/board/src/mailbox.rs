@@ -9,8 +9,12 @@
 //! `publish` and `snapshot` are a few stores under a short critical
 //! section; the command itself and the tick run outside it.
 //!
-//! - Commands keep their order (a `Reset` then `Enable` restarts; an
-//!   `Enable` then `Disable` stops).
+//! - Commands keep their order (a `Reset` then `Start` restarts after a
+//!   latched fault; a `Start` then `Disable` stops).
+//! - Start-up, the reference ramp and the automatic restart after a trip
+//!   are the firmware's supervisor's (`Controller::start`): the main loop
+//!   posts `SetPowerReferences` and `Start` once and watches
+//!   [`Snapshot::supervisor`]; it acts only on a latched fault.
 //! - One command per period bounds the ISR: the worst case is a tick plus
 //!   the dearest command, `set_feedforward` (see `docs/embedding.md` for
 //!   the instruction counts).
@@ -19,22 +23,27 @@
 //! - A refused reference or feedforward comes back in the snapshot with the
 //!   firmware's `ParamError` (which names the field).
 
-use gfm_firmware::{Controller, Fault, Feedforward, Output, ParamError, Status};
+use gfm_firmware::{Controller, Fault, Feedforward, Output, ParamError, Status, Supervisor};
 
 /// What the main loop may ask of the controller.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Command {
-    /// `Controller::set_angle` (from a PLL, before enabling) \[rad\].
+    /// `Controller::set_angle` (from the application's own PLL, before
+    /// `Enable`) \[rad\].
     SetAngle(f32),
-    /// `Controller::set_power_references` `(P_r, Q_r)` \[pu\].
+    /// `Controller::set_power_references` `(P_r, Q_r)` \[pu\]: the targets
+    /// the references in force ramp to.
     SetPowerReferences(f32, f32),
     /// `Controller::set_feedforward`.
     SetFeedforward(Feedforward<f32>),
-    /// `Controller::enable`.
+    /// `Controller::start`: synchronise with the built-in PLL, enable, ramp.
+    Start,
+    /// `Controller::enable`: at the angle set, references in force at once.
     Enable,
     /// `Controller::disable`.
     Disable,
-    /// `Controller::reset` (clears a latched fault; disabled afterwards).
+    /// `Controller::reset`: back to what `Controller::new` built (fault,
+    /// restart history and references cleared; disabled afterwards).
     Reset,
 }
 
@@ -50,6 +59,10 @@ pub fn apply(c: Command, controller: &mut Controller<f32>) -> Result<(), ParamEr
         }
         Command::SetPowerReferences(p, q) => controller.set_power_references(p, q),
         Command::SetFeedforward(ff) => controller.set_feedforward(ff),
+        Command::Start => {
+            controller.start();
+            Ok(())
+        }
         Command::Enable => {
             controller.enable();
             Ok(())
@@ -76,8 +89,15 @@ pub struct Snapshot {
     pub status: Status,
     /// Whether the gates switch.
     pub gates_enabled: bool,
-    /// The latched fault, if any.
+    /// The fault latched or waiting for its automatic restart, if any.
     pub fault: Option<Fault>,
+    /// Where the supervisor is (`Latched` is the one state that needs the
+    /// main loop: `Reset`, then `Start`).
+    pub supervisor: Supervisor,
+    /// Automatic restarts taken in the present restart window.
+    pub restarts: u32,
+    /// The power references in force `(P_r, Q_r)` \[pu\] (after the ramp).
+    pub references_in_force: (f32, f32),
     /// Measured active and reactive power \[pu\].
     pub p_q_pu: (f32, f32),
     /// The last refused command and why (cleared by [`Mailbox::take_refusal`]).
@@ -112,6 +132,9 @@ impl Mailbox {
                 status: Status::Disabled,
                 gates_enabled: false,
                 fault: None,
+                supervisor: Supervisor::Disabled,
+                restarts: 0,
+                references_in_force: (0.0, 0.0),
                 p_q_pu: (0.0, 0.0),
                 refused: None,
             },
@@ -169,6 +192,9 @@ impl Mailbox {
         s.status = out.status;
         s.gates_enabled = out.gates_enabled;
         s.fault = controller.fault();
+        s.supervisor = controller.supervisor();
+        s.restarts = controller.restart_budget().used;
+        s.references_in_force = controller.power_references_in_force();
         s.p_q_pu = (t.p_pu, t.q_pu);
     }
 
@@ -198,6 +224,41 @@ mod tests {
             v_abc_v: [81.6, -40.8, -40.8],
             v_dc_v: 200.0,
         }
+    }
+
+    /// The grid at tick `n`: 50 Hz, Table II's 81.6 V peak, from angle 1 rad.
+    fn grid_at(n: u32, c: &Controller<f32>) -> Measurements<f32> {
+        let d = c.design();
+        let theta = 1.0 + d.power.omega0_rad_s * d.ts_s * n as f32;
+        let v = |k: f32| 81.6 * gfm_firmware::sin_cos(theta - k * 2.094_395_1).1;
+        Measurements {
+            v_abc_v: [v(0.0), v(1.0), v(2.0)],
+            ..grid()
+        }
+    }
+
+    /// One ISR on the rotating grid at tick `n`.
+    fn isr_at(mb: &mut Mailbox, c: &mut Controller<f32>, n: u32) -> Output<f32> {
+        let applied = mb.take_next().map(|cmd| (cmd, apply(cmd, c)));
+        let out = c.tick(&grid_at(n, c));
+        mb.publish(applied, &out, c);
+        out
+    }
+
+    /// ISRs from tick `*n` until the snapshot's supervisor is `want`
+    /// (panics after one simulated second); the ticks taken.
+    fn until(mb: &mut Mailbox, c: &mut Controller<f32>, n: &mut u32, want: Supervisor) -> u32 {
+        let start = *n;
+        while mb.snapshot().supervisor != want {
+            assert!(
+                *n - start < 50_000,
+                "no {want:?} within 1 s: {:?}",
+                mb.snapshot()
+            );
+            isr_at(mb, c, *n);
+            *n += 1;
+        }
+        *n - start
     }
 
     /// One ISR: take, apply, tick, publish.
@@ -267,6 +328,90 @@ mod tests {
         isr(&mut mb, &mut c);
         assert_eq!(mb.take_refusal().map(|(_, e)| e.param), Some(Param::FFf));
         assert_eq!(mb.take_refusal(), None);
+    }
+
+    #[test]
+    fn start_synchronises_ramps_and_restarts_without_the_main_loop() {
+        let mut mb = Mailbox::new();
+        let mut c = controller();
+        let mut n = 0;
+        mb.post(Command::SetPowerReferences(0.4, 0.1)).unwrap();
+        mb.post(Command::Start).unwrap();
+        isr_at(&mut mb, &mut c, n);
+        n += 1;
+        assert_eq!(mb.snapshot().supervisor, Supervisor::Disabled);
+        isr_at(&mut mb, &mut c, n);
+        n += 1;
+        // Synchronising: gates off until the PLL locks.
+        assert_eq!(mb.snapshot().status, Status::Synchronising);
+        assert!(!mb.snapshot().gates_enabled);
+        let locked = until(&mut mb, &mut c, &mut n, Supervisor::Running);
+        assert!(locked > 10, "the PLL takes time: {locked} ticks");
+        // Then the references in force ramp up to those set.
+        isr_at(&mut mb, &mut c, n);
+        n += 1;
+        let (p, q) = mb.snapshot().references_in_force;
+        assert!(mb.snapshot().gates_enabled);
+        assert!(p > 0.0 && p < 0.4 && q > 0.0 && q <= 0.1, "{p}, {q}");
+        // A trip on an overcurrent sample: the supervisor waits, then
+        // synchronises and runs again with no command from the main loop.
+        let mut spike = grid_at(n, &c);
+        spike.i_abc_a[0] = 1.1 * c.design().limits.i_trip_a;
+        let out = c.tick(&spike);
+        mb.publish(None, &out, &c);
+        n += 1;
+        assert_eq!(out.status, Status::Fault(Fault::Overcurrent));
+        let s = mb.snapshot();
+        assert_eq!(
+            s.supervisor,
+            Supervisor::Waiting {
+                fault: Fault::Overcurrent
+            }
+        );
+        assert_eq!((s.fault, s.restarts), (Some(Fault::Overcurrent), 1));
+        isr_at(&mut mb, &mut c, n);
+        n += 1;
+        assert_eq!(mb.snapshot().status, Status::Waiting(Fault::Overcurrent));
+        let waited = until(&mut mb, &mut c, &mut n, Supervisor::Synchronising);
+        let t_restart = c.design().supervisor.t_restart_s / c.design().ts_s;
+        assert!((waited as f32 - t_restart).abs() <= 2.0, "{waited} ticks");
+        assert!(!mb.snapshot().gates_enabled);
+        until(&mut mb, &mut c, &mut n, Supervisor::Running);
+        isr_at(&mut mb, &mut c, n);
+        assert!(mb.snapshot().gates_enabled);
+        assert_eq!(mb.snapshot().fault, None);
+        assert!(mb.snapshot().references_in_force.0 < 0.4, "ramps again");
+    }
+
+    #[test]
+    fn with_no_restart_left_a_trip_latches_until_reset_and_start() {
+        let mut p = Params::from_f64(&TABLE_II_5KW);
+        p.restart_max = 0;
+        let mut c = Controller::new(&p).unwrap();
+        let mut mb = Mailbox::new();
+        let mut n = 0;
+        mb.post(Command::Start).unwrap();
+        until(&mut mb, &mut c, &mut n, Supervisor::Running);
+        let mut spike = grid_at(n, &c);
+        spike.i_abc_a[1] = -1.1 * c.design().limits.i_trip_a;
+        let out = c.tick(&spike);
+        mb.publish(None, &out, &c);
+        n += 1;
+        let latched = Supervisor::Latched {
+            fault: Fault::Overcurrent,
+        };
+        for _ in 0..20_000 {
+            isr_at(&mut mb, &mut c, n);
+            n += 1;
+            assert_eq!(mb.snapshot().supervisor, latched);
+            assert!(!mb.snapshot().gates_enabled);
+        }
+        mb.post(Command::Reset).unwrap();
+        mb.post(Command::Start).unwrap();
+        isr_at(&mut mb, &mut c, n);
+        n += 1;
+        assert_eq!(mb.snapshot().fault, None);
+        until(&mut mb, &mut c, &mut n, Supervisor::Running);
     }
 
     #[test]

@@ -16,8 +16,13 @@
 //!   within a few timer clocks, whatever the software does; its interrupt
 //!   latches it for the control ISR, which then disables the controller.
 //!   Only a `Reset` from the main loop re-arms it.
-//! - **The main loop** posts commands (here: a start-up sequence and an
-//!   automatic restart after a trip) and reads the snapshot.
+//! - **The firmware's supervisor** does the start-up (`Start`: the SRF-PLL
+//!   locks onto the PCC voltage with the gates off, then it enables), the
+//!   reference ramp (`ramp_pu_per_s`) and the automatic restart after an
+//!   overcurrent, voltage or dc-link trip (`t_restart_s`, at most
+//!   `restart_max` in `restart_window_s`), all inside `tick()`.
+//! - **The main loop** posts the references and `Start` once, and acts
+//!   only on what the supervisor leaves to it: a latched fault or a break.
 //!
 //! Pins: TIM1 CH1/CH1N..CH3/CH3N on PE9/PE8, PE11/PE10, PE13/PE12, BKIN on
 //! PE15 (AF1); `i_abc` on PC0-PC2 (IN10-12), `v_abc` on PA0-PA2 (IN0-2),
@@ -33,7 +38,7 @@ use cortex_m::peripheral::{DWT, NVIC};
 use cortex_m_rt::entry;
 use critical_section::Mutex;
 use gfm_board::{apply, AdcChannel, AdcSample, AdcScaling, CentreAlignedPwm, Command, Mailbox};
-use gfm_firmware::{Controller, Params, TABLE_II_5KW};
+use gfm_firmware::{Controller, Params, Supervisor, TABLE_II_5KW};
 use panic_halt as _;
 use stm32f4::stm32f407::{self as pac, interrupt, Interrupt};
 
@@ -114,16 +119,16 @@ fn main() -> ! {
     });
     unmask_interrupts(&mut cp.NVIC);
 
-    // The main loop: a start-up sequence and an automatic restart after a
-    // trip, in steps of about 1 ms. A real application takes its commands
-    // from a serial or CAN link; it synchronises first (a PLL on the PCC
-    // voltage, then `SetAngle`), see docs/embedding.md.
+    // The main loop, in steps of about 1 ms. The references are targets:
+    // the firmware ramps the references in force to them after `Start` and
+    // after each automatic restart. A real application takes its commands
+    // from a serial or CAN link.
     let ms = F_CORE_HZ / 1000;
     let mut last = DWT::cycle_count();
+    let mut latched_at_ms: Option<u32> = None;
     let mut t_ms: u32 = 0;
-    let mut tripped_at_ms: Option<u32> = None;
-    post(Command::SetPowerReferences(0.0, 0.0));
-    post(Command::Enable);
+    post(Command::SetPowerReferences(0.5, 0.0));
+    post(Command::Start);
     loop {
         let now = DWT::cycle_count();
         if now.wrapping_sub(last) < ms {
@@ -132,20 +137,21 @@ fn main() -> ! {
         last = last.wrapping_add(ms);
         t_ms = t_ms.wrapping_add(1);
         let snapshot = critical_section::with(|cs| MAILBOX.borrow_ref(cs).snapshot());
-        let tripped = snapshot.fault.is_some() || BREAK_LATCHED.load(Ordering::Relaxed);
-        match (tripped, tripped_at_ms) {
-            (true, None) => tripped_at_ms = Some(t_ms),
-            // Restart 1 s after a trip: reset (re-arms the break latch),
-            // then enable from zero power.
-            (true, Some(t0)) if t_ms.wrapping_sub(t0) >= 1000 => {
+        // Synchronising, Running and Waiting are the supervisor's. What it
+        // leaves to the application: a latched fault (no restart left, or a
+        // non-finite measurement) and a break (the gate drivers or the
+        // hardware comparator). This example resets and starts again 10 s
+        // later; a product reports them and waits for an operator.
+        let latched = matches!(snapshot.supervisor, Supervisor::Latched { .. })
+            || BREAK_LATCHED.load(Ordering::Relaxed);
+        match (latched, latched_at_ms) {
+            (true, None) => latched_at_ms = Some(t_ms),
+            (true, Some(t0)) if t_ms.wrapping_sub(t0) >= 10_000 => {
+                // Reset clears the references and the break latch too.
                 post(Command::Reset);
-                post(Command::SetPowerReferences(0.0, 0.0));
-                post(Command::Enable);
-                tripped_at_ms = None;
-            }
-            // Running: ramp P_r to 0.5 pu over 5 s, in 1 ms steps.
-            (false, _) if t_ms <= 5000 && t_ms % 10 == 0 => {
-                post(Command::SetPowerReferences(0.5 * t_ms as f32 / 5000.0, 0.0));
+                post(Command::SetPowerReferences(0.5, 0.0));
+                post(Command::Start);
+                latched_at_ms = None;
             }
             _ => {}
         }
