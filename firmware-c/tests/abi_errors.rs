@@ -19,6 +19,7 @@ fn null_misaligned_and_uninitialised_storage_are_error_codes() {
         );
         let mut c: Box<GfmController> = Box::new(std::mem::zeroed());
         assert_eq!(gfm_enable(&mut *c), GfmResult::ErrNotInitialised);
+        assert_eq!(gfm_start(&mut *c), GfmResult::ErrNotInitialised);
         assert_eq!(
             gfm_tick(&mut *c, &m, out.as_mut_ptr()),
             GfmResult::ErrNotInitialised
@@ -46,7 +47,36 @@ fn null_misaligned_and_uninitialised_storage_are_error_codes() {
             (GfmStatus::Fault, GfmFault::DcLinkOutOfRange, 0)
         );
         assert_eq!(o.duty, [0.5; 3]);
+        // A trip while disabled latches; the supervisor getter says so.
+        let mut sv = std::mem::MaybeUninit::<GfmSupervisorState>::uninit();
+        assert_eq!(
+            gfm_get_supervisor(&mut *c, null_mut()),
+            GfmResult::ErrNullPointer
+        );
+        assert_eq!(gfm_get_supervisor(&mut *c, sv.as_mut_ptr()), GfmResult::Ok);
+        let sv = sv.assume_init();
+        assert_eq!(
+            (sv.state, sv.fault, sv.restarts_used),
+            (GfmSupervisor::Latched, GfmFault::DcLinkOutOfRange, 0)
+        );
+        let mut q = 0.0f32;
+        assert_eq!(
+            gfm_get_power_references_in_force(&mut *c, null_mut(), &mut q),
+            GfmResult::ErrNullPointer
+        );
     }
+}
+
+#[test]
+fn a_refused_supervisor_setting_is_named() {
+    let mut p = gfm_params_table_ii_5kw();
+    p.restart_window_s = -1.0;
+    let mut e = GfmParamError::NONE;
+    // SAFETY: valid pointers.
+    let r = unsafe { gfm_params_validate(&p, &mut e) };
+    assert_eq!(r, GfmResult::ErrInvalidParam);
+    assert_eq!(e.param_name().as_str(), "restart_window_s");
+    assert_eq!(e.value, -1.0);
 }
 
 #[test]
