@@ -170,10 +170,7 @@ fn a_trip_blocks_the_converter_and_its_current_dies_out() {
     );
     for x in blocked {
         let i = (x.i_dq_pu[0].powi(2) + x.i_dq_pu[1].powi(2)).sqrt();
-        // Zero up to the rounding of the deadbeat solve on copies of the
-        // plant (SI states near 2 pu of Table I: residuals of 3e-10 to
-        // 1.3e-9 pu).
-        assert!(i < 1e-8, "{} pu at {} s", i, x.t_s);
+        assert!(i < 1e-9, "{} pu at {} s", i, x.t_s);
         assert!(matches!(
             x.status,
             StatusCode::Fault(_) | StatusCode::Waiting(_) | StatusCode::Synchronising
