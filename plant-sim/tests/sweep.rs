@@ -127,6 +127,20 @@ fn bad_specs_are_refused_naming_the_problem() {
             "equal length",
         ),
         ("base = \"x.toml\"\n[[axes]]\nkey = \"grid.\"\nvalues = [1]\n", "key"),
+        // Sizes that would not fit in memory are refused before anything
+        // is allocated.
+        (
+            "base = \"x.toml\"\n[[axes]]\nkey = \"grid.scr\"\nlog = { from = 1, to = 2, n = 100000000000 }\n",
+            "cases a spec may hold",
+        ),
+        (
+            "base = \"x.toml\"\n[[axes]]\nkey = \"grid.scr\"\nlinear = { from = 1, to = 2, n = 100000 }\n[[axes]]\nkey = \"converter.f_ff_hz\"\nlinear = { from = 1, to = 2, n = 100000 }\n[[axes]]\nkey = \"operating_point.p_r_pu\"\nlinear = { from = 0, to = 1, n = 100000 }\n",
+            "100000 x 100000 x 100000",
+        ),
+        (
+            "base = \"x.toml\"\nband_points = 1000000000\n[[axes]]\nkey = \"grid.scr\"\nvalues = [1]\n",
+            "band_points",
+        ),
     ] {
         let e = Spec::load(&write(text)).unwrap_err().to_string();
         assert!(e.contains(needle), "{needle:?} not in {e}");

@@ -170,6 +170,15 @@ pub struct Spec {
     pub map: Option<MapSpec>,
 }
 
+/// The most cases one spec may hold. The case list and the table are held
+/// in memory (a few hundred bytes a case), and at about 1 ms a case
+/// (eigenvalues and Nyquist) ten million cases are a few hours on a
+/// laptop's two cores; larger studies are several specs, each sharded.
+pub const MAX_CASES: usize = 10_000_000;
+
+/// The most frequencies of the `lambda_min` band.
+pub const MAX_BAND_POINTS: usize = 100_000;
+
 impl Spec {
     /// Reads a sweep spec file.
     pub fn load(path: &Path) -> Result<Self, SweepError> {
@@ -181,6 +190,12 @@ impl Spec {
             let field = format!("axes[{i}]");
             parse_key(&a.key).map_err(|e| at(format!("{field}.key: {e}")))?;
             let range = |r: &Range, log: bool| -> Result<Vec<Value>, SweepError> {
+                if r.n > MAX_CASES {
+                    return Err(at(format!(
+                        "{field}: n = {} is more than the {MAX_CASES} cases a spec may hold",
+                        r.n
+                    )));
+                }
                 let ok = r.n >= 1
                     && r.from.is_finite()
                     && r.to.is_finite()
@@ -222,6 +237,25 @@ impl Spec {
         }
         if axes.is_empty() {
             return Err(at("no [[axes]]".into()));
+        }
+        if f.combine == Combine::Product {
+            let n = axes
+                .iter()
+                .try_fold(1usize, |n, a| n.checked_mul(a.values.len()))
+                .filter(|&n| n <= MAX_CASES);
+            if n.is_none() {
+                let sizes: Vec<String> = axes.iter().map(|a| a.values.len().to_string()).collect();
+                return Err(at(format!(
+                    "the product of the axes ({}) is more than the {MAX_CASES} cases a spec may \
+                     hold: split the study into several specs",
+                    sizes.join(" x ")
+                )));
+            }
+        }
+        if let Some(n) = f.band_points.filter(|&n| n > MAX_BAND_POINTS) {
+            return Err(at(format!(
+                "band_points = {n} is more than {MAX_BAND_POINTS}"
+            )));
         }
         if f.combine == Combine::Zip && axes.iter().any(|a| a.values.len() != axes[0].values.len())
         {
