@@ -68,6 +68,10 @@ enum Command {
     /// severity (phase jumps, sags, unbalanced faults, frequency events),
     /// per VA design and grid, as figures and CSV.
     RideThroughMap(commands::ride_through_map::RideThroughMapArgs),
+    /// Closed-loop sensor-fault injection (spikes, stuck channels, dropouts,
+    /// gain and offset errors, bit flips) on the measurements the firmware
+    /// sees: ticks per status, detection latency, recovery, safety counts.
+    Faults(commands::faults::FaultsArgs),
 }
 
 fn main() -> ExitCode {
@@ -78,6 +82,7 @@ fn main() -> ExitCode {
         Command::Stability(args) => commands::stability::main(&args),
         Command::Reproduce(args) => commands::reproduce::main(&args),
         Command::RideThroughMap(args) => commands::ride_through_map::main(&args),
+        Command::Faults(args) => commands::faults::main(&args),
         Command::Sweep(args) => commands::sweep::main(&args),
         Command::Merge(args) => commands::sweep::merge(&args),
     }

@@ -7,6 +7,7 @@
 //! failed run), 2 bad input (command line or scenario file).
 
 pub mod admittance;
+pub mod faults;
 pub mod reproduce;
 pub mod ride_through_map;
 pub mod run;
