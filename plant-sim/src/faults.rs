@@ -330,6 +330,15 @@ fn output_is_safe(o: &Output<f32>) -> bool {
             && o.e_ref_dq_v.im.is_finite())
 }
 
+/// What an operator does to a latched controller: reset, the references
+/// again, start with the PLL.
+fn operator_reset(ctrl: &mut Controller<f32>, refs: (f32, f32)) {
+    ctrl.reset();
+    // The references in force before were accepted, so they are again.
+    let _ = ctrl.set_power_references(refs.0, refs.1);
+    ctrl.start();
+}
+
 /// Where a trial is.
 enum Phase {
     /// Waiting to inject at this tick.
@@ -456,9 +465,7 @@ fn run_inner(case: &Case, progress: &(dyn Fn(u64) + Sync)) -> Result<CaseReport,
                 }
                 if latched {
                     *rep.campaign_resets.entry("between_injections").or_default() += 1;
-                    ctrl.reset();
-                    let _ = ctrl.set_power_references(refs.0, refs.1);
-                    ctrl.start();
+                    operator_reset(&mut ctrl, refs);
                 }
                 continue;
             }
@@ -501,9 +508,7 @@ fn run_inner(case: &Case, progress: &(dyn Fn(u64) + Sync)) -> Result<CaseReport,
                 _ => "restart_budget",
             };
             *rep.campaign_resets.entry(cause).or_default() += 1;
-            ctrl.reset();
-            let _ = ctrl.set_power_references(refs.0, refs.1);
-            ctrl.start();
+            operator_reset(&mut ctrl, refs);
             active_run = 0;
             reset_at = k + t(RECOVERY_TIMEOUT_S);
         }

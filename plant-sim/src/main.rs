@@ -69,7 +69,7 @@ enum Command {
     /// per VA design and grid, as figures and CSV.
     RideThroughMap(commands::ride_through_map::RideThroughMapArgs),
     /// Closed-loop sensor-fault injection (spikes, stuck channels, dropouts,
-    /// gain and offset errors, bit flips) on the measurements the firmware
+    /// gain and offset errors, bit flips, NaN/inf) on the measurements the firmware
     /// sees: ticks per status, detection latency, recovery, safety counts.
     Faults(commands::faults::FaultsArgs),
 }
