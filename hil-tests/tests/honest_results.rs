@@ -59,6 +59,8 @@ const WARNING_CASES: &[WarningCase] = &[
 
 struct ResourceCase {
     what: &'static str,
+    /// The command line after the binary; `SCENARIO` stands for
+    /// `sim-imc-ff50.toml`, `OUT` for a scratch directory.
     args: &'static [&'static str],
     stderr: &'static str,
 }
@@ -66,13 +68,33 @@ struct ResourceCase {
 const RESOURCE_CASES: &[ResourceCase] = &[
     ResourceCase {
         what: "duration 1e9 s (aborted allocating 64 TB)",
-        args: &["--duration", "1e9"],
+        args: &["run", "SCENARIO", "--out", "OUT", "--duration", "1e9"],
         stderr: "the CSV would be about",
     },
     ResourceCase {
         what: "duration 1e9 s, --decimate 1e6, --plot",
-        args: &["--duration", "1e9", "--decimate", "1000000", "--plot"],
+        args: &[
+            "run",
+            "SCENARIO",
+            "--out",
+            "OUT",
+            "--duration",
+            "1e9",
+            "--decimate",
+            "1000000",
+            "--plot",
+        ],
         stderr: "keeps every period in memory",
+    },
+    ResourceCase {
+        what: "admittance at 1e11 frequencies",
+        args: &["admittance", "SCENARIO", "--points", "100000000000"],
+        stderr: "is not in 1..=1000000",
+    },
+    ResourceCase {
+        what: "a fault campaign of 1e12 cases per scenario",
+        args: &["faults", "--splits", "1000000000000"],
+        stderr: "is not in 1..=10000",
     },
 ];
 
@@ -190,14 +212,12 @@ fn output_that_would_not_fit_is_refused_up_front() {
         .iter()
         .map(|case| {
             let mut r = RowResult::new(case.what, case.args.join(" "));
-            match Command::new(&bin)
-                .arg("run")
-                .arg(&scenario)
-                .args(case.args)
-                .arg("--out")
-                .arg(&out)
-                .output()
-            {
+            let args = case.args.iter().map(|a| match *a {
+                "SCENARIO" => scenario.as_os_str(),
+                "OUT" => out.as_os_str(),
+                a => std::ffi::OsStr::new(a),
+            });
+            match Command::new(&bin).args(args).output() {
                 Ok(o) => {
                     let stderr = String::from_utf8_lossy(&o.stderr);
                     r.note(format!("stderr: {}", stderr.trim()));

@@ -66,8 +66,8 @@ pub struct FaultsArgs {
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
 
-    /// Cases (seeds) per scenario.
-    #[arg(long, default_value_t = 4)]
+    /// Cases (seeds) per scenario, 1 to 10 000.
+    #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u64).range(1..=10_000))]
     pub splits: u64,
 
     /// The scenarios' directory.
