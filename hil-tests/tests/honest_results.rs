@@ -72,21 +72,6 @@ const RESOURCE_CASES: &[ResourceCase] = &[
         stderr: "the CSV would be about",
     },
     ResourceCase {
-        what: "duration 1e9 s, --decimate 1e6, --plot",
-        args: &[
-            "run",
-            "SCENARIO",
-            "--out",
-            "OUT",
-            "--duration",
-            "1e9",
-            "--decimate",
-            "1000000",
-            "--plot",
-        ],
-        stderr: "keeps every period in memory",
-    },
-    ResourceCase {
         what: "admittance at 1e11 frequencies",
         args: &["admittance", "SCENARIO", "--points", "100000000000"],
         stderr: "is not in 1..=1000000",

@@ -7,6 +7,7 @@
 //! crate, through plotters' `ab_glyph` backend): no system fonts or font
 //! libraries are needed.
 
+use crate::engine::overview::{DqChannel, DqSeries};
 use crate::engine::summary::Summary;
 use crate::engine::trace::Trace;
 use crate::scenario::Scenario;
@@ -65,10 +66,10 @@ pub struct DqFigure {
 }
 
 /// The whole run, with the scenario's events.
-pub fn full_figure(scenario: &Scenario, trace: &Trace) -> DqFigure {
+pub fn full_figure(scenario: &Scenario, run: &dyn DqSeries) -> DqFigure {
     DqFigure {
         title: format!("{}: dq currents and PCC voltages", scenario.name),
-        t_range_s: (0.0, trace.dq.len() as f64 * trace.ts_s),
+        t_range_s: (0.0, run.ticks() as f64 * run.ts_s()),
         events: scenario
             .events
             .iter()
@@ -115,54 +116,21 @@ pub fn zoom_figure(scenario: &Scenario, summary: &Summary) -> Option<DqFigure> {
     })
 }
 
-/// Draws `fig` from `trace` to a PNG (`.png`) or SVG (`.svg`) file.
-pub fn draw_dq(path: &Path, trace: &Trace, fig: &DqFigure) -> Result<(), PlotError> {
+/// Draws `fig` from `run` to a PNG (`.png`) or SVG (`.svg`) file.
+pub fn draw_dq(path: &Path, run: &dyn DqSeries, fig: &DqFigure) -> Result<(), PlotError> {
     register_fonts();
     let svg = path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("svg"));
     if svg {
         let root = SVGBackend::new(path, fig.size_px).into_drawing_area();
-        draw(&root, trace, fig)?;
+        draw(&root, run, fig)?;
         root.present().map_err(err)
     } else {
         let root = BitMapBackend::new(path, fig.size_px).into_drawing_area();
-        draw(&root, trace, fig)?;
+        draw(&root, run, fig)?;
         root.present().map_err(err)
     }
-}
-
-/// `(t, x)` points of `x\[k0..k1\]`, reduced to per-pixel minima and maxima
-/// (in time order) when there are many more samples than pixels, so the
-/// envelope of a fast oscillation survives.
-fn points(trace: &Trace, x: &[f64], k0: usize, k1: usize, px: usize) -> Vec<(f64, f64)> {
-    let n = k1.saturating_sub(k0);
-    let t = |k: usize| k as f64 * trace.ts_s;
-    if n <= 4 * px.max(1) {
-        return (k0..k1).map(|k| (t(k), x[k])).collect();
-    }
-    let bucket = n.div_ceil(px);
-    let mut out = Vec::with_capacity(2 * px + 2);
-    let mut k = k0;
-    while k < k1 {
-        let e = (k + bucket).min(k1);
-        let (mut lo, mut hi) = (k, k);
-        for j in k..e {
-            if x[j] < x[lo] {
-                lo = j;
-            }
-            if x[j] > x[hi] {
-                hi = j;
-            }
-        }
-        let (a, b) = if lo <= hi { (lo, hi) } else { (hi, lo) };
-        out.push((t(a), x[a]));
-        if b != a {
-            out.push((t(b), x[b]));
-        }
-        k = e;
-    }
-    out
 }
 
 fn range(series: &[&[(f64, f64)]]) -> (f64, f64) {
@@ -205,7 +173,7 @@ const LEGEND_PX: i32 = 56;
 
 fn draw<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
-    trace: &Trace,
+    run: &dyn DqSeries,
     fig: &DqFigure,
 ) -> Result<(), PlotError> {
     root.fill(&WHITE).map_err(err)?;
@@ -223,14 +191,10 @@ fn draw<DB: DrawingBackend>(
         .map_err(err)?;
     let (upper, lower) = body.split_vertically((h - TITLE_PX - caption_px(fig)) as i32 / 2 - 20);
     let (t0, t1) = fig.t_range_s;
-    let n = trace.dq.len();
-    let k0 = ((t0 / trace.ts_s).floor().max(0.0) as usize).min(n);
-    let k1 = ((t1 / trace.ts_s).ceil().max(0.0) as usize + 1).min(n);
     let px = w as usize;
-    let d = &trace.dq;
     struct Panel<'a, DB: DrawingBackend> {
         area: &'a DrawingArea<DB, Shift>,
-        data: [&'a [f64]; 2],
+        data: [DqChannel; 2],
         names: [&'static str; 2],
         y_label: &'static str,
         x_axis: bool,
@@ -238,14 +202,14 @@ fn draw<DB: DrawingBackend>(
     let panels = [
         Panel {
             area: &upper,
-            data: [&d.i_d, &d.i_q],
+            data: [DqChannel::Id, DqChannel::Iq],
             names: ["i_d", "i_q"],
             y_label: "current [pu]",
             x_axis: false,
         },
         Panel {
             area: &lower,
-            data: [&d.v_d, &d.v_q],
+            data: [DqChannel::Vd, DqChannel::Vq],
             names: ["v_d", "v_q"],
             y_label: "PCC voltage [pu]",
             x_axis: true,
@@ -259,8 +223,8 @@ fn draw<DB: DrawingBackend>(
         x_axis,
     } in panels
     {
-        let pd = points(trace, data[0], k0, k1, px);
-        let pq = points(trace, data[1], k0, k1, px);
+        let pd = run.points(data[0], t0, t1, px);
+        let pq = run.points(data[1], t0, t1, px);
         let (y0, y1) = range(&[&pd, &pq]);
         let mut chart = ChartBuilder::on(area)
             .margin_left(20)
@@ -389,7 +353,7 @@ pub fn draw_dq_stack(path: &Path, figures: &[(&Trace, &DqFigure)]) -> Result<(),
         let mut rest = root.clone();
         for (trace, fig) in figures {
             let (top, bottom) = rest.split_vertically(fig.size_px.1);
-            draw(&top, trace, fig)?;
+            draw(&top, *trace, fig)?;
             rest = bottom;
         }
         Ok(())
@@ -418,18 +382,5 @@ mod tests {
         assert_eq!(format_tick(4.0), "4");
         assert_eq!(format_tick(-0.0), "0");
         assert_eq!(format_tick(-1.25), "-1.25");
-    }
-
-    #[test]
-    fn min_max_reduction_keeps_the_extremes_in_time_order() {
-        let trace = Trace::new(1e-3, 1, 0);
-        let x: Vec<f64> = (0..10_000).map(|k| ((k as f64) * 0.7).sin()).collect();
-        let p = points(&trace, &x, 0, x.len(), 100);
-        assert!(p.len() <= 2 * 100 + 2);
-        assert!(p.windows(2).all(|w| w[0].0 < w[1].0));
-        let (lo, hi) = p
-            .iter()
-            .fold((1.0f64, -1.0f64), |(l, h), &(_, y)| (l.min(y), h.max(y)));
-        assert!(lo < -0.999 && hi > 0.999);
     }
 }

@@ -4,8 +4,8 @@ use super::{fail, EXIT_BAD_INPUT, EXIT_FAILED};
 use gfm_firmware::Real;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use plant_sim::columnar::ParquetWriter;
+use plant_sim::engine::overview::{dq_of, Overview, PlotRecord};
 use plant_sim::engine::summary::{Summary, SummaryBuilder};
-use plant_sim::engine::trace::Trace;
 use plant_sim::engine::{Engine, EngineError};
 use plant_sim::output::{csv_file, summary_json, summary_text, SampleSink};
 use plant_sim::plot::{draw_dq, full_figure, zoom_figure};
@@ -133,7 +133,7 @@ pub fn main(args: &RunArgs) -> ExitCode {
     } else {
         simulate::<f32>(&scenario, args, sink, "f32")
     };
-    let (summary, trace) = match run {
+    let (summary, record) = match run {
         Ok(r) => r,
         Err(RunError::Engine(e)) => {
             return fail(EXIT_FAILED, format!("{}: {e}", scenario.file.display()))
@@ -143,8 +143,8 @@ pub fn main(args: &RunArgs) -> ExitCode {
     let simulated = started.elapsed();
 
     let mut figures = Vec::new();
-    if let Some(trace) = &trace {
-        match plot(&scenario, trace, &summary, &args.out) {
+    if let Some(record) = &record {
+        match plot(&scenario, record, &summary, &args.out) {
             Ok(f) => figures = f,
             Err(e) => return fail(EXIT_FAILED, e),
         }
@@ -186,11 +186,10 @@ const CSV_ROW_BYTES: u64 = 24 * 21 + 30;
 
 const GIB: f64 = (1u64 << 30) as f64;
 
-/// Refuses, before anything is written, a run whose output would not fit:
-/// its CSV above `--max-output-gib`, or (with `--plot`, which keeps the
-/// run in memory for the figures) a trace larger than the memory available.
-/// The run itself streams: without `--plot` it holds only the summary's
-/// bounded accumulators, whatever its length.
+/// Refuses, before anything is written, a run whose CSV would be above
+/// `--max-output-gib`. The run itself streams: it holds only the summary's
+/// bounded accumulators and, with `--plot`, the bounded [`PlotRecord`],
+/// whatever its length.
 fn check_resources(scenario: &Scenario, args: &RunArgs) -> Result<(), String> {
     let ticks = scenario.ticks();
     let rows = ticks / args.decimate + 1;
@@ -202,23 +201,6 @@ fn check_resources(scenario: &Scenario, args: &RunArgs) -> Result<(), String> {
             scenario.duration_s, args.max_output_gib
         ));
     }
-    if args.plot {
-        let need = Trace::bytes_for(ticks, args.decimate) as f64;
-        let have = plant_sim::resources::available_memory_bytes();
-        if have.is_some_and(|have| need > 0.8 * have as f64) || need > 1e15 {
-            return Err(format!(
-                "run.duration_s = {} s with --plot keeps every period in memory for the figures: \
-                 about {:.3e} GiB, more than the {} available; run without --plot (the CSV is \
-                 streamed), or shorten the run",
-                scenario.duration_s,
-                need / GIB,
-                have.map_or("memory".to_owned(), |h| format!(
-                    "{:.1} GiB",
-                    h as f64 / GIB
-                )),
-            ));
-        }
-    }
     Ok(())
 }
 
@@ -229,21 +211,22 @@ enum RunError {
 }
 
 /// The run, streamed: every period goes to the summary accumulator, every
-/// `decimate`-th to `sink` as it is computed, and (with `--plot` only) to an
-/// in-memory trace for the figures. A progress bar shows on stderr once it
+/// `decimate`-th to `sink` as it is computed, and (with `--plot` only) to
+/// the bounded record of the figures. A progress bar shows on stderr once it
 /// has taken a second (only when stderr is a terminal).
 fn simulate<T: Real>(
     scenario: &Scenario,
     args: &RunArgs,
     mut sink: Box<dyn SampleSink>,
     float: &str,
-) -> Result<(Summary, Option<Trace>), RunError> {
+) -> Result<(Summary, Option<PlotRecord>), RunError> {
     let mut engine = Engine::<T>::new(scenario).map_err(RunError::Engine)?;
     let total = engine.ticks_total();
     let mut summary = SummaryBuilder::new(scenario, float);
-    let mut trace = args
-        .plot
-        .then(|| Trace::new(scenario.ts_s(), args.decimate, total));
+    if args.plot {
+        summary = summary.keep_first_unstable();
+    }
+    let mut overview = args.plot.then(|| Overview::new(scenario.ts_s()));
     let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::hidden());
     bar.set_style(
         ProgressStyle::with_template(
@@ -267,8 +250,8 @@ fn simulate<T: Real>(
             if k % decimate == 0 {
                 sink.write(&s).map_err(RunError::Write)?;
             }
-            if let Some(t) = &mut trace {
-                t.push(s);
+            if let Some(o) = &mut overview {
+                o.push(dq_of(&s));
             }
         }
         if !shown && tty && started.elapsed() > Duration::from_secs(1) {
@@ -279,24 +262,32 @@ fn simulate<T: Real>(
     }
     bar.finish_and_clear();
     sink.finish().map_err(RunError::Write)?;
-    Ok((summary.finish(), trace))
+    let (summary, zoom) = summary.finish_with_record();
+    Ok((
+        summary,
+        overview.map(|overview| PlotRecord { overview, zoom }),
+    ))
 }
 
+/// The whole run from the overview, and the zoom on the first unstable
+/// segment from every period of its analysed window (the zoom is clipped
+/// to that window).
 fn plot(
     scenario: &Scenario,
-    trace: &Trace,
+    record: &PlotRecord,
     summary: &Summary,
     out: &Path,
 ) -> Result<Vec<PathBuf>, String> {
     let mut written = Vec::new();
-    let mut figures = vec![("dq", full_figure(scenario, trace))];
-    if let Some(z) = zoom_figure(scenario, summary) {
+    let mut figures = vec![("dq", full_figure(scenario, record))];
+    if let (Some(mut z), Some((a, b))) = (zoom_figure(scenario, summary), record.zoom_span_s()) {
+        z.t_range_s = (z.t_range_s.0.max(a), z.t_range_s.1.min(b));
         figures.push(("dq-zoom", z));
     }
     for (suffix, fig) in figures {
         for ext in ["png", "svg"] {
             let path = out.join(format!("{}-{suffix}.{ext}", scenario.name));
-            draw_dq(&path, trace, &fig).map_err(|e| format!("{}: {e}", path.display()))?;
+            draw_dq(&path, record, &fig).map_err(|e| format!("{}: {e}", path.display()))?;
             written.push(path);
         }
     }

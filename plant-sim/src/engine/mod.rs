@@ -57,6 +57,7 @@
 //! and the events' `set_feedforward` and `set_power_references`), to give
 //! them to the external controller, in order, before its tick.
 
+pub mod overview;
 mod probe;
 pub mod summary;
 pub mod trace;

@@ -261,6 +261,22 @@ pub struct SummaryBuilder {
     settle_s: f64,
     warnings: Vec<Warning>,
     pre_event: PreEvent,
+    keep_first_unstable: bool,
+    first_unstable: Option<SegmentRecord>,
+}
+
+/// The periods of the first unstable segment that its analysis fitted (its
+/// first [`segment_window_ticks`]), kept for a figure that zooms on the
+/// instability (see [`SummaryBuilder::keep_first_unstable`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SegmentRecord {
+    /// Which segment of [`Summary::segments`].
+    pub segment: usize,
+    /// Tick of the first period recorded; period `j` of `dq` is tick
+    /// `k0 + j`, at `(k0 + j) ts_s`.
+    pub k0: u64,
+    /// The dq signals of those periods.
+    pub dq: DqRecord,
 }
 
 /// The steady state before the first event (from `settle_s`): the last
@@ -342,7 +358,17 @@ impl SummaryBuilder {
             refs_pq: (0.0, 0.0),
             pole_slips: 0,
             ticks: 0,
+            keep_first_unstable: false,
+            first_unstable: None,
         }
+    }
+
+    /// Also keeps the record of the first segment found unstable, for
+    /// [`finish_with_record`](Self::finish_with_record); the memory stays
+    /// bounded (one more segment window).
+    pub fn keep_first_unstable(mut self) -> Self {
+        self.keep_first_unstable = true;
+        self
     }
 
     /// Takes the next period of the run (tick `k` is the `k`-th call).
@@ -485,7 +511,7 @@ impl SummaryBuilder {
 
     fn close(&mut self, open: Open, t1: f64, tripped: bool) {
         let start = &self.starts[open.index];
-        self.segments.push(analyse(
+        let segment = analyse(
             &open.record,
             self.ts_s,
             start.t_s,
@@ -494,11 +520,29 @@ impl SummaryBuilder {
             start.label.clone(),
             self.floor_pu,
             tripped,
-        ));
+        );
+        if self.keep_first_unstable
+            && self.first_unstable.is_none()
+            && segment.stable == Some(false)
+        {
+            self.first_unstable = Some(SegmentRecord {
+                segment: self.segments.len(),
+                k0: open.k0,
+                dq: open.record,
+            });
+        }
+        self.segments.push(segment);
     }
 
     /// The summary of the periods pushed.
-    pub fn finish(mut self) -> Summary {
+    pub fn finish(self) -> Summary {
+        self.finish_with_record().0
+    }
+
+    /// The summary, and the record of its first unstable segment if
+    /// [`keep_first_unstable`](Self::keep_first_unstable) asked for it and
+    /// there is one.
+    pub fn finish_with_record(mut self) -> (Summary, Option<SegmentRecord>) {
         let end_s = self.ticks as f64 * self.ts_s;
         if !self.stopped {
             let t1 = self
@@ -551,7 +595,7 @@ impl SummaryBuilder {
                 t_s: end_s,
             });
         }
-        Summary {
+        let summary = Summary {
             scenario: self.scenario.clone(),
             file: self.file.clone(),
             ticks: self.ticks,
@@ -577,7 +621,8 @@ impl SummaryBuilder {
                 q_r_pu: self.refs_pq.1,
             },
             segments: std::mem::take(&mut self.segments),
-        }
+        };
+        (summary, self.first_unstable.take())
     }
 }
 
