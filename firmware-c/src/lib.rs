@@ -369,44 +369,75 @@ const _: () = assert!(core::mem::size_of::<Slot>() <= GFM_CONTROLLER_SIZE);
 const _: () = assert!(core::mem::align_of::<Slot>() <= GFM_CONTROLLER_ALIGN);
 const _: () = assert!(core::mem::align_of::<GfmController>() == GFM_CONTROLLER_ALIGN);
 
-impl GfmParams {
-    fn from_params(p: &Params<f64>) -> Self {
-        let c = |x: f64| x as f32;
-        GfmParams {
-            s_base_va: c(p.s_base_va),
-            v_base_ll_rms_v: c(p.v_base_ll_rms_v),
-            f_base_hz: c(p.f_base_hz),
-            l_f_pu: c(p.l_f_pu),
-            r_f_pu: c(p.r_f_pu),
-            f_s_hz: c(p.f_s_hz),
-            l_v_pu: c(p.l_v_pu),
-            r_v_pu: c(p.r_v_pu),
-            f_ireg_hz: c(p.f_ireg_hz),
-            f_ff_hz: c(p.feedforward.f_ff_hz()),
-            f_pqreg_hz: c(p.f_pqreg_hz),
-            f_pq_filter_hz: c(p.f_pq_filter_hz),
-            va_design: match p.va {
+/// `GfmParams::from_params` and `GfmParams::to_params`, from
+/// `gfm_firmware::params_schema!`, one field at a time: a `real` is a
+/// `float`, a `flag` a `uint32_t` (non-zero: true), the `feedforward` its
+/// `f_ff_hz` and the `va` design its `va_design` code. A field of `Params`
+/// that `GfmParams` lacks fails to compile here.
+macro_rules! gfm_params_conversions {
+    (($p:ident $g:ident) [$($to_c:tt)*] [$($from_c:tt)*]) => {
+        impl GfmParams {
+            fn from_params($p: &Params<f64>) -> Self {
+                GfmParams { $($to_c)* }
+            }
+
+            /// The `f32` parameter set; an unknown `va_design` code is refused.
+            pub fn to_params(&self) -> Result<Params<f32>, Refusal> {
+                let $g = self;
+                Ok(Params { $($from_c)* })
+            }
+        }
+    };
+    (($p:ident $g:ident) [$($to_c:tt)*] [$($from_c:tt)*] { $(#[$doc:meta])* $field:ident $toml:ident real $param:tt } $($rest:tt)*) => {
+        gfm_params_conversions! { ($p $g)
+            [$($to_c)* $field: $p.$field as f32,]
+            [$($from_c)* $field: $g.$field,]
+            $($rest)*
+        }
+    };
+    (($p:ident $g:ident) [$($to_c:tt)*] [$($from_c:tt)*] { $(#[$doc:meta])* $field:ident $toml:ident count $param:tt } $($rest:tt)*) => {
+        gfm_params_conversions! { ($p $g)
+            [$($to_c)* $field: $p.$field,]
+            [$($from_c)* $field: $g.$field,]
+            $($rest)*
+        }
+    };
+    (($p:ident $g:ident) [$($to_c:tt)*] [$($from_c:tt)*] { $(#[$doc:meta])* $field:ident $toml:ident flag $param:tt } $($rest:tt)*) => {
+        gfm_params_conversions! { ($p $g)
+            [$($to_c)* $field: u32::from($p.$field),]
+            [$($from_c)* $field: $g.$field != 0,]
+            $($rest)*
+        }
+    };
+    (($p:ident $g:ident) [$($to_c:tt)*] [$($from_c:tt)*] { $(#[$doc:meta])* $field:ident $toml:ident feedforward $param:tt } $($rest:tt)*) => {
+        gfm_params_conversions! { ($p $g)
+            [$($to_c)* $toml: $p.$field.f_ff_hz() as f32,]
+            [$($from_c)* $field: Feedforward::from_f_ff_hz($g.$toml),]
+            $($rest)*
+        }
+    };
+    (($p:ident $g:ident) [$($to_c:tt)*] [$($from_c:tt)*] { $(#[$doc:meta])* $field:ident $toml:ident va $param:tt } $($rest:tt)*) => {
+        gfm_params_conversions! { ($p $g)
+            [$($to_c)* va_design: match $p.$field {
                 VaDesign::Conventional => GfmVaDesign::Conventional as u32,
                 VaDesign::Imc => GfmVaDesign::Imc as u32,
-            },
-            i_ref_limit_pu: c(p.i_ref_limit_pu),
-            i_trip_pu: c(p.i_trip_pu),
-            e0_pu: c(p.e0_pu),
-            e_min_pu: c(p.e_min_pu),
-            e_max_pu: c(p.e_max_pu),
-            f_dev_max_hz: c(p.f_dev_max_hz),
-            v_meas_max_pu: c(p.v_meas_max_pu),
-            v_dc_min_pu: c(p.v_dc_min_pu),
-            v_dc_max_pu: c(p.v_dc_max_pu),
-            delay_compensation: u32::from(p.delay_compensation),
-            ramp_pu_per_s: c(p.ramp_pu_per_s),
-            f_pll_hz: c(p.f_pll_hz),
-            t_restart_s: c(p.t_restart_s),
-            restart_max: p.restart_max,
-            restart_window_s: c(p.restart_window_s),
+            },]
+            [$($from_c)* $field: match $g.va_design {
+                0 => VaDesign::Conventional,
+                1 => VaDesign::Imc,
+                code => return Err(Refusal::UnknownVaDesign(code)),
+            },]
+            $($rest)*
         }
-    }
+    };
+    (() $($entries:tt)*) => {
+        gfm_params_conversions! { (p g) [] [] $($entries)* }
+    };
+}
 
+gfm_firmware::params_schema!(gfm_params_conversions);
+
+impl GfmParams {
     /// The paper's Table I.
     pub fn table_i() -> Self {
         Self::from_params(&TABLE_I)
@@ -415,45 +446,6 @@ impl GfmParams {
     /// The paper's Table II at 5 kW.
     pub fn table_ii_5kw() -> Self {
         Self::from_params(&TABLE_II_5KW)
-    }
-
-    /// The `f32` parameter set; an unknown `va_design` code is refused.
-    pub fn to_params(&self) -> Result<Params<f32>, Refusal> {
-        let va = match self.va_design {
-            0 => VaDesign::Conventional,
-            1 => VaDesign::Imc,
-            code => return Err(Refusal::UnknownVaDesign(code)),
-        };
-        Ok(Params {
-            s_base_va: self.s_base_va,
-            v_base_ll_rms_v: self.v_base_ll_rms_v,
-            f_base_hz: self.f_base_hz,
-            l_f_pu: self.l_f_pu,
-            r_f_pu: self.r_f_pu,
-            f_s_hz: self.f_s_hz,
-            l_v_pu: self.l_v_pu,
-            r_v_pu: self.r_v_pu,
-            f_ireg_hz: self.f_ireg_hz,
-            feedforward: Feedforward::from_f_ff_hz(self.f_ff_hz),
-            f_pqreg_hz: self.f_pqreg_hz,
-            f_pq_filter_hz: self.f_pq_filter_hz,
-            va,
-            i_ref_limit_pu: self.i_ref_limit_pu,
-            i_trip_pu: self.i_trip_pu,
-            e0_pu: self.e0_pu,
-            e_min_pu: self.e_min_pu,
-            e_max_pu: self.e_max_pu,
-            f_dev_max_hz: self.f_dev_max_hz,
-            v_meas_max_pu: self.v_meas_max_pu,
-            v_dc_min_pu: self.v_dc_min_pu,
-            v_dc_max_pu: self.v_dc_max_pu,
-            delay_compensation: self.delay_compensation != 0,
-            ramp_pu_per_s: self.ramp_pu_per_s,
-            f_pll_hz: self.f_pll_hz,
-            t_restart_s: self.t_restart_s,
-            restart_max: self.restart_max,
-            restart_window_s: self.restart_window_s,
-        })
     }
 
     /// Validates the set as `Controller::new` does.
@@ -717,4 +709,36 @@ impl Slot {
 #[panic_handler]
 fn panic(_: &core::panic::PanicInfo<'_>) -> ! {
     ffi::call_panic_hook()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A `Params<f64>` whose every field differs from the others and from
+    /// `TABLE_I`'s, made from the schema.
+    macro_rules! distinct {
+        (() $({ $(#[$doc:meta])* $field:ident $toml:ident $kind:ident $param:tt })*) => {{
+            let mut i = 0_u32;
+            Params {
+                $($field: {
+                    i += 1;
+                    distinct!(@ $kind i)
+                },)*
+            }
+        }};
+        (@ real $i:ident) => { f64::from($i) + 0.5 };
+        (@ count $i:ident) => { $i };
+        (@ flag $i:ident) => { !TABLE_I.delay_compensation };
+        (@ feedforward $i:ident) => { Feedforward::LowPass { f_ff_hz: f64::from($i) + 0.5 } };
+        (@ va $i:ident) => { VaDesign::Conventional };
+    }
+
+    #[test]
+    fn every_field_travels_through_gfm_params_and_back() {
+        let p: Params<f64> = gfm_firmware::params_schema!(distinct);
+        assert_ne!(p.va, TABLE_I.va);
+        let back = GfmParams::from_params(&p).to_params().unwrap();
+        assert_eq!(back, Params::<f32>::from_f64(&p));
+    }
 }

@@ -48,7 +48,7 @@ pub use params::{
     Bases, Design, Limits, Param, ParamError, Params, ParamsBuilder, Reason, SupervisorDesign,
     I_BASE_RANGE_A, MIN_POLE_TS, TABLE_I, TABLE_II_1KW, TABLE_II_5KW,
 };
-pub use power_loops::{PowerLoopGains, PowerLoopOutput, PowerLoopState};
+pub use power_loops::{PowerLoopDesign, PowerLoopGains, PowerLoopOutput, PowerLoopState};
 pub use real::{clamp, max2, min2, sin_cos, wrap_angle, Real};
 pub use supervisor::{Pll, PllState, Ramp, RestartBudget, Supervisor};
 pub use transforms::{clarke, inv_clarke, inv_park, park, Abc};

@@ -11,81 +11,17 @@
 //! `Z_base = V_ll,rms^2 / S_base`, `L_base = Z_base / omega_base`.
 
 use crate::feedforward::Feedforward;
-use crate::power_loops::PowerLoopGains;
+use crate::power_loops::{PowerLoopDesign, PowerLoopGains};
 use crate::real::{min2, Real};
 use crate::virtual_admittance::VaDesign;
 use core::fmt;
 
 mod builder;
+#[macro_use]
+mod schema;
 pub use builder::ParamsBuilder;
 
-/// A converter-and-control parameter set.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Params<T> {
-    /// Base power `S_base` \[VA\].
-    pub s_base_va: T,
-    /// Base voltage, line-line rms \[V\].
-    pub v_base_ll_rms_v: T,
-    /// Base (grid) frequency `f_base` \[Hz\]; also the `omega_g` of the VA and
-    /// the decoupling.
-    pub f_base_hz: T,
-    /// Filter inductance `L_f` \[pu\].
-    pub l_f_pu: T,
-    /// Filter resistance `R_f` \[pu\] (positive: it sets `k_i = omega_ireg R_f`).
-    pub r_f_pu: T,
-    /// Sampling (control) frequency `f_s` \[Hz\].
-    pub f_s_hz: T,
-    /// Virtual inductance `L_v` \[pu\].
-    pub l_v_pu: T,
-    /// Virtual resistance `R_v` \[pu\].
-    pub r_v_pu: T,
-    /// Current-loop bandwidth `f_ireg` \[Hz\].
-    pub f_ireg_hz: T,
-    /// Voltage feedforward `G_ff` (eq. Gff).
-    pub feedforward: Feedforward<T>,
-    /// Outer (PQ) loop bandwidth `f_pqreg` \[Hz\].
-    pub f_pqreg_hz: T,
-    /// Cut-off of an optional low-pass on the measured P and Q \[Hz\]; `0` = none,
-    /// otherwise at least `10 f_pqreg` and below Nyquist.
-    pub f_pq_filter_hz: T,
-    /// Virtual-admittance design.
-    pub va: VaDesign,
-    /// Limit of the current reference magnitude `|i_r|` \[pu\].
-    pub i_ref_limit_pu: T,
-    /// Overcurrent trip on any measured phase current [pu peak].
-    pub i_trip_pu: T,
-    /// Back-EMF set point `E_0` \[pu\].
-    pub e0_pu: T,
-    /// Lower clamp of the back-EMF `E` \[pu\].
-    pub e_min_pu: T,
-    /// Upper clamp of the back-EMF `E` \[pu\].
-    pub e_max_pu: T,
-    /// Clamp of the frequency deviation `|omega - omega_0| / 2 pi` \[Hz\].
-    pub f_dev_max_hz: T,
-    /// A measured phase voltage above this is absurd: fault [pu peak].
-    pub v_meas_max_pu: T,
-    /// Lowest usable dc-link voltage, in units of `V_base` (peak phase) \[pu\].
-    pub v_dc_min_pu: T,
-    /// Highest plausible dc-link voltage [pu of `V_base`].
-    pub v_dc_max_pu: T,
-    /// Rotate the output by `1.5 omega T_s` to compensate the control delay
-    /// (off in the paper's model).
-    pub delay_compensation: bool,
-    /// Rate limit of the power references `P_r`, `Q_r` \[pu/s\] (each axis;
-    /// also the ramp from zero after enable and restart).
-    pub ramp_pu_per_s: T,
-    /// Bandwidth `f_pll` of the synchronising SRF-PLL \[Hz\] (start-up and
-    /// restart), at most `min(f_base, f_s/20)`.
-    pub f_pll_hz: T,
-    /// Delay from a restartable trip (overcurrent, voltage, dc link) to the
-    /// re-synchronisation \[s\].
-    pub t_restart_s: T,
-    /// Automatic restarts allowed within `restart_window_s`; then the
-    /// fault latches (`0`: every trip latches).
-    pub restart_max: u32,
-    /// The window of `restart_max`, from the first restart of a series \[s\].
-    pub restart_window_s: T,
-}
+crate::params_schema!(define_params);
 
 const PI: f64 = core::f64::consts::PI;
 
@@ -155,42 +91,6 @@ pub const TABLE_II_1KW: Params<f64> = table_ii(1000.0);
 /// The paper's Table II at `S_base = 5 kW` (stability tests), `f_ff = 150 Hz`.
 pub const TABLE_II_5KW: Params<f64> = table_ii(5000.0);
 
-/// Which field of [`Params`] an error is about (named as in the TOML files).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-#[allow(missing_docs)]
-pub enum Param {
-    SBase,
-    VBase,
-    FBase,
-    LF,
-    RF,
-    FS,
-    LV,
-    RV,
-    FIreg,
-    FFf,
-    FPqreg,
-    FPqFilter,
-    IRefLimit,
-    ITrip,
-    E0,
-    EMin,
-    EMax,
-    FDevMax,
-    VMeasMax,
-    VDcMin,
-    VDcMax,
-    /// The active-power reference `P_r`.
-    PRef,
-    /// The reactive-power reference `Q_r`.
-    QRef,
-    RampRate,
-    FPll,
-    TRestart,
-    RestartMax,
-    RestartWindow,
-}
-
 /// The base current `I_base = (2/3) S_base / V_base` a parameter set may
 /// imply \[A peak\]: from a 1 kVA, 690 V converter (1.2 A) with a decade to
 /// spare, to an aggregated 500 MVA wind park modelled at 690 V (0.6 MA).
@@ -201,80 +101,6 @@ pub const I_BASE_RANGE_A: (f64, f64) = (0.1, 1e6);
 /// \[rad/s per Hz\]: `|p| T_s >= 1e-5`. A Tustin pole `(1 + p T_s/2) / (1 -
 /// p T_s/2)` then differs from 1 by at least 1e-5, about 170 f32 ulps.
 pub const MIN_POLE_TS: f64 = 1e-5;
-
-impl Param {
-    /// The range `[min, max]` a real converter's value of this field lies
-    /// in; [`Params::design`] refuses a value outside it with
-    /// [`Reason::OutOfRange`] (zero and negative values with
-    /// [`Reason::NotPositive`]). Fields bounded by others as well (`f_ireg
-    /// <= f_s/9`, `E_0` in `[E_min, E_max]`, ...) are checked against those
-    /// too. The reasons for each range are in `docs/parameters.md`.
-    pub const fn plausible_range(self) -> (f64, f64) {
-        match self {
-            Param::SBase => (100.0, 1e10),
-            Param::VBase => (10.0, 1e6),
-            Param::FBase => (10.0, 1000.0),
-            Param::LF => (0.005, 1.0),
-            Param::RF => (1e-4, 0.5),
-            Param::FS => (500.0, 1e6),
-            Param::LV => (0.01, 2.0),
-            Param::RV => (1e-3, 2.0),
-            Param::FIreg => (10.0, 1e5),
-            Param::FFf => (0.1, 5e5),
-            Param::FPqreg => (0.01, 1e4),
-            Param::FPqFilter => (0.0, 5e5),
-            Param::IRefLimit => (0.1, 5.0),
-            Param::ITrip => (0.2, 10.0),
-            Param::E0 => (0.1, 3.0),
-            Param::EMin => (0.1, 1.5),
-            Param::EMax => (0.1, 3.0),
-            Param::FDevMax => (0.01, 500.0),
-            Param::VMeasMax => (1.1, 10.0),
-            Param::VDcMin => (0.1, 10.0),
-            Param::VDcMax => (0.1, 100.0),
-            Param::PRef | Param::QRef => (-2.0, 2.0),
-            Param::RampRate => (0.0, 1e4),
-            Param::FPll => (0.0, 1000.0),
-            Param::TRestart => (0.0, 3600.0),
-            Param::RestartMax => (0.0, 100.0),
-            Param::RestartWindow => (0.0, 86_400.0),
-        }
-    }
-
-    /// The field's name in [`Params`] and in the scenario files.
-    pub const fn name(self) -> &'static str {
-        match self {
-            Param::SBase => "s_base_va",
-            Param::VBase => "v_base_ll_rms_v",
-            Param::FBase => "f_base_hz",
-            Param::LF => "l_f_pu",
-            Param::RF => "r_f_pu",
-            Param::FS => "f_s_hz",
-            Param::LV => "l_v_pu",
-            Param::RV => "r_v_pu",
-            Param::FIreg => "f_ireg_hz",
-            Param::FFf => "f_ff_hz",
-            Param::FPqreg => "f_pqreg_hz",
-            Param::FPqFilter => "f_pq_filter_hz",
-            Param::IRefLimit => "i_ref_limit_pu",
-            Param::ITrip => "i_trip_pu",
-            Param::E0 => "e0_pu",
-            Param::EMin => "e_min_pu",
-            Param::EMax => "e_max_pu",
-            Param::FDevMax => "f_dev_max_hz",
-            Param::VMeasMax => "v_meas_max_pu",
-            Param::VDcMin => "v_dc_min_pu",
-            Param::VDcMax => "v_dc_max_pu",
-            Param::PRef => "p_r_pu",
-            Param::QRef => "q_r_pu",
-            Param::RampRate => "ramp_pu_per_s",
-            Param::FPll => "f_pll_hz",
-            Param::TRestart => "t_restart_s",
-            Param::RestartMax => "restart_max",
-            Param::RestartWindow => "restart_window_s",
-        }
-    }
-}
 
 /// Why a value was refused.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -503,41 +329,6 @@ pub struct SupervisorDesign<T> {
 }
 
 impl<T: Real> Params<T> {
-    /// Converts a set given in `f64` (such as [`TABLE_I`]) to `T`.
-    pub fn from_f64(p: &Params<f64>) -> Self {
-        let c = T::lit;
-        Params {
-            s_base_va: c(p.s_base_va),
-            v_base_ll_rms_v: c(p.v_base_ll_rms_v),
-            f_base_hz: c(p.f_base_hz),
-            l_f_pu: c(p.l_f_pu),
-            r_f_pu: c(p.r_f_pu),
-            f_s_hz: c(p.f_s_hz),
-            l_v_pu: c(p.l_v_pu),
-            r_v_pu: c(p.r_v_pu),
-            f_ireg_hz: c(p.f_ireg_hz),
-            feedforward: p.feedforward.cast(),
-            f_pqreg_hz: c(p.f_pqreg_hz),
-            f_pq_filter_hz: c(p.f_pq_filter_hz),
-            va: p.va,
-            i_ref_limit_pu: c(p.i_ref_limit_pu),
-            i_trip_pu: c(p.i_trip_pu),
-            e0_pu: c(p.e0_pu),
-            e_min_pu: c(p.e_min_pu),
-            e_max_pu: c(p.e_max_pu),
-            f_dev_max_hz: c(p.f_dev_max_hz),
-            v_meas_max_pu: c(p.v_meas_max_pu),
-            v_dc_min_pu: c(p.v_dc_min_pu),
-            v_dc_max_pu: c(p.v_dc_max_pu),
-            delay_compensation: p.delay_compensation,
-            ramp_pu_per_s: c(p.ramp_pu_per_s),
-            f_pll_hz: c(p.f_pll_hz),
-            t_restart_s: c(p.t_restart_s),
-            restart_max: p.restart_max,
-            restart_window_s: c(p.restart_window_s),
-        }
-    }
-
     /// Checks the feedforward against the sampling rate.
     pub fn check_feedforward(ff: Feedforward<T>, f_s_hz: T) -> Result<Feedforward<T>, ParamError> {
         if let Feedforward::LowPass { f_ff_hz } = ff {
@@ -703,18 +494,18 @@ impl<T: Real> Params<T> {
         let r_f = r_f_pu * z_base;
         let omega_ireg = two_pi * f_ireg;
         let ts = T::one() / f_s;
-        let power = PowerLoopGains::design(
-            two_pi * f_pq,
+        let power = PowerLoopGains::design(&PowerLoopDesign {
+            alpha_rad_s: two_pi * f_pq,
             l_v_pu,
             r_v_pu,
-            e0,
-            e_min,
-            e_max,
-            two_pi * f_dev,
-            omega_base,
-            f_pq_filter,
-            ts,
-        );
+            e0_pu: e0,
+            e_min_pu: e_min,
+            e_max_pu: e_max,
+            d_omega_max_rad_s: two_pi * f_dev,
+            omega0_rad_s: omega_base,
+            f_filter_hz: f_pq_filter,
+            ts_s: ts,
+        });
         Ok(Design {
             bases: Bases {
                 s_va: s,
@@ -945,6 +736,27 @@ mod tests {
             let e32 = Params::<f32>::from_f64(&p).design().unwrap_err();
             assert_eq!(e32.param, *param, "{what} (f32): {e32}");
         }
+    }
+
+    #[test]
+    fn the_schemas_names_cover_every_field_once() {
+        let names = Params::<f64>::FIELD_NAMES;
+        for (i, a) in names.iter().enumerate() {
+            assert!(!names[..i].contains(a), "{a} twice");
+        }
+        for p in Param::ALL {
+            let fields = names.contains(&p.name());
+            let reference = matches!(p, Param::PRef | Param::QRef);
+            assert!(fields != reference, "{p:?} = {}", p.name());
+            let (lo, hi) = p.plausible_range();
+            assert!(lo <= hi, "{p:?}");
+        }
+        // Every field has a `Param` but the two that cannot be out of range.
+        let without: std::vec::Vec<_> = names
+            .iter()
+            .filter(|n| Param::ALL.iter().all(|p| p.name() != **n))
+            .collect();
+        assert_eq!(without, [&"va", &"delay_compensation"]);
     }
 
     #[test]

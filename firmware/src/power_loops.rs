@@ -67,20 +67,47 @@ pub struct PowerLoopGains<T> {
 /// current-limited the angle loop then holds its frequency.
 pub const V_SYNC_MIN_PU: f64 = 0.1;
 
+/// What the outer loops are designed from, validated by
+/// [`Params::design`](crate::Params::design).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PowerLoopDesign<T> {
+    /// Requested bandwidth `alpha = 2 pi f_pqreg` [rad/s].
+    pub alpha_rad_s: T,
+    /// Virtual inductance `L_v` (= `X_v` at `omega_base`) \[pu\].
+    pub l_v_pu: T,
+    /// Virtual resistance `R_v` \[pu\].
+    pub r_v_pu: T,
+    /// Back-EMF set point `E_0` \[pu\].
+    pub e0_pu: T,
+    /// Lower clamp of `E` \[pu\].
+    pub e_min_pu: T,
+    /// Upper clamp of `E` \[pu\].
+    pub e_max_pu: T,
+    /// Clamp of `|omega - omega_0|` [rad/s].
+    pub d_omega_max_rad_s: T,
+    /// Nominal frequency `omega_0` [rad/s].
+    pub omega0_rad_s: T,
+    /// Cut-off of the low-pass on P and Q \[Hz\]; `0` = none.
+    pub f_filter_hz: T,
+    /// Sample period \[s\].
+    pub ts_s: T,
+}
+
 impl<T: Real> PowerLoopGains<T> {
-    /// Gains from the bandwidth rule above (all inputs validated).
-    pub fn design(
-        alpha_rad_s: T,
-        l_v_pu: T,
-        r_v_pu: T,
-        e0_pu: T,
-        e_min_pu: T,
-        e_max_pu: T,
-        d_omega_max_rad_s: T,
-        omega0_rad_s: T,
-        f_filter_hz: T,
-        ts_s: T,
-    ) -> Self {
+    /// Gains from the bandwidth rule above.
+    pub fn design(d: &PowerLoopDesign<T>) -> Self {
+        let PowerLoopDesign {
+            alpha_rad_s,
+            l_v_pu,
+            r_v_pu,
+            e0_pu,
+            e_min_pu,
+            e_max_pu,
+            d_omega_max_rad_s,
+            omega0_rad_s,
+            f_filter_hz,
+            ts_s,
+        } = *d;
         let z2 = r_v_pu * r_v_pu + l_v_pu * l_v_pu;
         let k = e0_pu * l_v_pu / z2;
         let filter = if f_filter_hz > T::zero() {
@@ -238,18 +265,18 @@ mod tests {
 
     fn gains() -> PowerLoopGains<f64> {
         let w0 = 2.0 * core::f64::consts::PI * 50.0;
-        PowerLoopGains::design(
-            2.0 * core::f64::consts::PI * 5.0,
-            0.3,
-            0.15,
-            1.0,
-            0.5,
-            1.5,
-            2.0 * core::f64::consts::PI * 5.0,
-            w0,
-            0.0,
-            2.5e-4,
-        )
+        PowerLoopGains::design(&PowerLoopDesign {
+            alpha_rad_s: 2.0 * core::f64::consts::PI * 5.0,
+            l_v_pu: 0.3,
+            r_v_pu: 0.15,
+            e0_pu: 1.0,
+            e_min_pu: 0.5,
+            e_max_pu: 1.5,
+            d_omega_max_rad_s: 2.0 * core::f64::consts::PI * 5.0,
+            omega0_rad_s: w0,
+            f_filter_hz: 0.0,
+            ts_s: 2.5e-4,
+        })
     }
 
     #[test]

@@ -1151,10 +1151,25 @@ mod tests {
             words: [0; protocol::PARAM_WORDS_PER_RECORD],
         };
         assert_eq!(m.handle(&bad)[1], 1);
-        // Word 22 is the VA design: 9 is none.
+        // The word of the VA design (the one a change of design changes): 9
+        // is none.
+        let imc = Params::<f32>::from_f64(&TABLE_I);
+        let conventional = Params {
+            va: VaDesign::Conventional,
+            ..imc
+        };
+        let (a, b) = (
+            protocol::params_words(&imc),
+            protocol::params_words(&conventional),
+        );
+        let va_word = (0..protocol::PARAM_WORDS).find(|&k| a[k] != b[k]).unwrap();
+        let offset = va_word / protocol::PARAM_WORDS_PER_RECORD * protocol::PARAM_WORDS_PER_RECORD;
         let mut words = [0; protocol::PARAM_WORDS_PER_RECORD];
-        words[22 - 18] = 9;
-        let unknown_va = Request::LoadParams { offset: 18, words };
+        words[va_word - offset] = 9;
+        let unknown_va = Request::LoadParams {
+            offset: offset as u32,
+            words,
+        };
         assert_eq!(m.handle(&unknown_va)[1], 0);
         assert_eq!(
             m.handle(&Request::ConfigureLoaded)[1],

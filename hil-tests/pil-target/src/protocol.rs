@@ -258,119 +258,114 @@ fn ff_from_code(kind: u32, bits: u32) -> Option<Feedforward<f32>> {
     }
 }
 
-/// A parameter set as words, every field in declaration order (floats as
-/// raw bits; the feedforward as kind and `f_ff`, the VA design as its code),
-/// zero-padded to [`PARAM_WORDS`].
-pub fn params_words(p: &Params<f32>) -> [u32; PARAM_WORDS] {
-    // Destructured without `..`: a new field of `Params` does not compile
-    // here until it travels too.
-    let Params {
-        s_base_va,
-        v_base_ll_rms_v,
-        f_base_hz,
-        l_f_pu,
-        r_f_pu,
-        f_s_hz,
-        l_v_pu,
-        r_v_pu,
-        f_ireg_hz,
-        feedforward,
-        f_pqreg_hz,
-        f_pq_filter_hz,
-        va,
-        i_ref_limit_pu,
-        i_trip_pu,
-        e0_pu,
-        e_min_pu,
-        e_max_pu,
-        f_dev_max_hz,
-        v_meas_max_pu,
-        v_dc_min_pu,
-        v_dc_max_pu,
-        delay_compensation,
-        ramp_pu_per_s,
-        f_pll_hz,
-        t_restart_s,
-        restart_max,
-        restart_window_s,
-    } = *p;
-    let [ff_kind, ff_hz] = ff_code(feedforward);
-    let head = [
-        s_base_va,
-        v_base_ll_rms_v,
-        f_base_hz,
-        l_f_pu,
-        r_f_pu,
-        f_s_hz,
-        l_v_pu,
-        r_v_pu,
-        f_ireg_hz,
-        f_pqreg_hz,
-        f_pq_filter_hz,
-        i_ref_limit_pu,
-        i_trip_pu,
-        e0_pu,
-        e_min_pu,
-        e_max_pu,
-        f_dev_max_hz,
-        v_meas_max_pu,
-        v_dc_min_pu,
-        v_dc_max_pu,
-    ]
-    .map(f32::to_bits);
-    let tail = [
-        ff_kind,
-        ff_hz,
-        va_code(va),
-        u32::from(delay_compensation),
-        ramp_pu_per_s.to_bits(),
-        f_pll_hz.to_bits(),
-        t_restart_s.to_bits(),
-        restart_max,
-        restart_window_s.to_bits(),
-    ];
-    let mut w = [0; PARAM_WORDS];
-    for (dst, src) in w.iter_mut().zip(head.iter().chain(&tail)) {
-        *dst = *src;
-    }
-    w
+/// How a field of a `Params<f32>` travels: floats as raw bits, the
+/// feedforward as kind and `f_ff` ([`ff_code`]), the VA design as its code.
+trait Wire: Sized {
+    /// Writes the field's words at `w[*k..]` and advances `k`.
+    fn put(&self, w: &mut [u32], k: &mut usize);
+    /// Reads the field from `w[*k..]` and advances `k`; `None` for an
+    /// unknown code.
+    fn take(w: &[u32], k: &mut usize) -> Option<Self>;
 }
 
-/// Inverse of [`params_words`]; `None` for an unknown VA design or
-/// feedforward code.
-pub fn params_from_words(w: &[u32; PARAM_WORDS]) -> Option<Params<f32>> {
-    let f = |k: usize| f32::from_bits(w[k]);
-    Some(Params {
-        s_base_va: f(0),
-        v_base_ll_rms_v: f(1),
-        f_base_hz: f(2),
-        l_f_pu: f(3),
-        r_f_pu: f(4),
-        f_s_hz: f(5),
-        l_v_pu: f(6),
-        r_v_pu: f(7),
-        f_ireg_hz: f(8),
-        f_pqreg_hz: f(9),
-        f_pq_filter_hz: f(10),
-        i_ref_limit_pu: f(11),
-        i_trip_pu: f(12),
-        e0_pu: f(13),
-        e_min_pu: f(14),
-        e_max_pu: f(15),
-        f_dev_max_hz: f(16),
-        v_meas_max_pu: f(17),
-        v_dc_min_pu: f(18),
-        v_dc_max_pu: f(19),
-        feedforward: ff_from_code(w[20], w[21])?,
-        va: va_from_code(w[22])?,
-        delay_compensation: w[23] != 0,
-        ramp_pu_per_s: f(24),
-        f_pll_hz: f(25),
-        t_restart_s: f(26),
-        restart_max: w[27],
-        restart_window_s: f(28),
-    })
+fn put_word(w: &mut [u32], k: &mut usize, word: u32) {
+    if let Some(dst) = w.get_mut(*k) {
+        *dst = word;
+    }
+    *k += 1;
 }
+
+fn take_word(w: &[u32], k: &mut usize) -> Option<u32> {
+    let word = w.get(*k).copied();
+    *k += 1;
+    word
+}
+
+impl Wire for f32 {
+    fn put(&self, w: &mut [u32], k: &mut usize) {
+        put_word(w, k, self.to_bits());
+    }
+    fn take(w: &[u32], k: &mut usize) -> Option<Self> {
+        take_word(w, k).map(f32::from_bits)
+    }
+}
+
+impl Wire for u32 {
+    fn put(&self, w: &mut [u32], k: &mut usize) {
+        put_word(w, k, *self);
+    }
+    fn take(w: &[u32], k: &mut usize) -> Option<Self> {
+        take_word(w, k)
+    }
+}
+
+impl Wire for bool {
+    fn put(&self, w: &mut [u32], k: &mut usize) {
+        put_word(w, k, u32::from(*self));
+    }
+    fn take(w: &[u32], k: &mut usize) -> Option<Self> {
+        take_word(w, k).map(|b| b != 0)
+    }
+}
+
+impl Wire for Feedforward<f32> {
+    fn put(&self, w: &mut [u32], k: &mut usize) {
+        for word in ff_code(*self) {
+            put_word(w, k, word);
+        }
+    }
+    fn take(w: &[u32], k: &mut usize) -> Option<Self> {
+        let kind = take_word(w, k)?;
+        ff_from_code(kind, take_word(w, k)?)
+    }
+}
+
+impl Wire for VaDesign {
+    fn put(&self, w: &mut [u32], k: &mut usize) {
+        put_word(w, k, va_code(*self));
+    }
+    fn take(w: &[u32], k: &mut usize) -> Option<Self> {
+        va_from_code(take_word(w, k)?)
+    }
+}
+
+/// Words a field of each kind of `gfm_firmware::params_schema!` takes.
+macro_rules! kind_words {
+    (feedforward) => {
+        2
+    };
+    ($kind:ident) => {
+        1
+    };
+}
+
+macro_rules! params_wire {
+    (() $({ $(#[$doc:meta])* $field:ident $toml:ident $kind:ident $param:tt })*) => {
+        /// Words a parameter set takes on the wire.
+        const USED_PARAM_WORDS: usize = 0 $(+ kind_words!($kind))*;
+        const _: () = assert!(USED_PARAM_WORDS <= PARAM_WORDS);
+
+        /// A parameter set as words, every field of `gfm_firmware::params_schema!`
+        /// in declaration order ([`Wire`]), zero-padded to [`PARAM_WORDS`].
+        pub fn params_words(p: &Params<f32>) -> [u32; PARAM_WORDS] {
+            let mut w = [0; PARAM_WORDS];
+            let mut k = 0;
+            $(p.$field.put(&mut w, &mut k);)*
+            w
+        }
+
+        /// Inverse of [`params_words`]; `None` for an unknown VA design or
+        /// feedforward code.
+        pub fn params_from_words(w: &[u32; PARAM_WORDS]) -> Option<Params<f32>> {
+            let mut k = 0;
+            Some(Params {
+                $($field: Wire::take(w, &mut k)?,)*
+            })
+        }
+    };
+}
+
+gfm_firmware::params_schema!(params_wire);
 
 /// The requests that build a controller from any parameter set: the
 /// `LOAD_PARAMS` records, then `CONFIGURE_LOADED`.

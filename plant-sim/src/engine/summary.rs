@@ -511,16 +511,14 @@ impl SummaryBuilder {
 
     fn close(&mut self, open: Open, t1: f64, tripped: bool) {
         let start = &self.starts[open.index];
-        let segment = analyse(
-            &open.record,
-            self.ts_s,
-            start.t_s,
-            t1,
-            open.k0,
-            start.label.clone(),
-            self.floor_pu,
+        let span = Span {
+            t_start_s: start.t_s,
+            t_end_s: t1,
+            k0: open.k0,
+            event: start.label.clone(),
             tripped,
-        );
+        };
+        let segment = analyse(&open.record, span, self.ts_s, self.floor_pu);
         if self.keep_first_unstable
             && self.first_unstable.is_none()
             && segment.stable == Some(false)
@@ -715,16 +713,26 @@ pub struct RawFit {
     pub amplitude_pu: f64,
 }
 
-fn analyse(
-    d: &DqRecord,
-    ts_s: f64,
-    t0: f64,
-    t1: f64,
+/// Where a segment lies in the run, and how it ended.
+struct Span {
+    t_start_s: f64,
+    t_end_s: f64,
+    /// Index of its first control period.
     k0: u64,
+    /// The event that opened it.
     event: Option<String>,
-    floor_pu: f64,
+    /// Whether it ended in a trip.
     tripped: bool,
-) -> Segment {
+}
+
+fn analyse(d: &DqRecord, span: Span, ts_s: f64, floor_pu: f64) -> Segment {
+    let Span {
+        t_start_s: t0,
+        t_end_s: t1,
+        k0,
+        event,
+        tripped,
+    } = span;
     let channels: [&[f64]; 4] = [&d.i_d, &d.i_q, &d.v_d, &d.v_q];
     let base = Segment {
         t_start_s: t0,

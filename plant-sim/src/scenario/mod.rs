@@ -416,38 +416,13 @@ macro_rules! overlay {
     };
 }
 
-overlay!(ConverterSpec {
-    description,
-    s_base_va,
-    v_base_ll_rms_v,
-    f_base_hz,
-    l_f_pu,
-    r_f_pu,
-    f_s_hz,
-    l_v_pu,
-    r_v_pu,
-    f_ireg_hz,
-    f_ff_hz,
-    f_pqreg_hz,
-    f_pq_filter_hz,
-    va,
-    i_ref_limit_pu,
-    i_trip_pu,
-    e0_pu,
-    e_min_pu,
-    e_max_pu,
-    f_dev_max_hz,
-    v_meas_max_pu,
-    v_dc_min_pu,
-    v_dc_max_pu,
-    delay_compensation,
-    ramp_pu_per_s,
-    f_pll_hz,
-    t_restart_s,
-    restart_max,
-    restart_window_s,
-    v_dc_v,
-});
+macro_rules! converter_overlay {
+    (() $({ $(#[$doc:meta])* $field:ident $toml:ident $kind:ident $param:tt })*) => {
+        overlay!(ConverterSpec { description, $($toml,)* v_dc_v });
+    };
+}
+
+gfm_firmware::params_schema!(converter_overlay);
 
 overlay!(GridSpec {
     description,
@@ -736,46 +711,77 @@ fn check_references(
         })
 }
 
-fn converter_params(c: &ConverterSpec, n: &Namer<'_>) -> Result<Params<f64>, ScenarioError> {
-    macro_rules! get {
-        ($f:ident) => {
-            c.$f.ok_or_else(|| n.missing(stringify!($f)))?
-        };
+macro_rules! converter_params {
+    (() $({ $(#[$doc:meta])* $field:ident $toml:ident $kind:ident $param:tt })*) => {
+        /// The controller parameters of a resolved converter layer: every
+        /// field must be set somewhere in the layers.
+        fn converter_params(
+            c: &ConverterSpec,
+            n: &Namer<'_>,
+        ) -> Result<Params<f64>, ScenarioError> {
+            Ok(Params {
+                $($field: spec_value(c.$toml, n, stringify!($toml))?,)*
+            })
+        }
+    };
+}
+
+gfm_firmware::params_schema!(converter_params);
+
+/// A value as a converter file gives it, and what [`Params`] holds.
+trait SpecValue: Copy {
+    type Value;
+    /// The value, or why it is refused.
+    fn value(self) -> Result<Self::Value, String>;
+}
+
+impl SpecValue for f64 {
+    type Value = f64;
+    fn value(self) -> Result<f64, String> {
+        Ok(self)
     }
-    let f_ff = get!(f_ff_hz);
-    Ok(Params {
-        s_base_va: get!(s_base_va),
-        v_base_ll_rms_v: get!(v_base_ll_rms_v),
-        f_base_hz: get!(f_base_hz),
-        l_f_pu: get!(l_f_pu),
-        r_f_pu: get!(r_f_pu),
-        f_s_hz: get!(f_s_hz),
-        l_v_pu: get!(l_v_pu),
-        r_v_pu: get!(r_v_pu),
-        f_ireg_hz: get!(f_ireg_hz),
-        feedforward: feedforward(f_ff).map_err(|r| n.err("f_ff_hz", r))?,
-        f_pqreg_hz: get!(f_pqreg_hz),
-        f_pq_filter_hz: get!(f_pq_filter_hz),
-        va: match get!(va) {
+}
+
+impl SpecValue for u32 {
+    type Value = u32;
+    fn value(self) -> Result<u32, String> {
+        Ok(self)
+    }
+}
+
+impl SpecValue for bool {
+    type Value = bool;
+    fn value(self) -> Result<bool, String> {
+        Ok(self)
+    }
+}
+
+impl SpecValue for FfHz {
+    type Value = Feedforward<f64>;
+    fn value(self) -> Result<Feedforward<f64>, String> {
+        feedforward(self)
+    }
+}
+
+impl SpecValue for VaName {
+    type Value = VaDesign;
+    fn value(self) -> Result<VaDesign, String> {
+        Ok(match self {
             VaName::Conventional => VaDesign::Conventional,
             VaName::Imc => VaDesign::Imc,
-        },
-        i_ref_limit_pu: get!(i_ref_limit_pu),
-        i_trip_pu: get!(i_trip_pu),
-        e0_pu: get!(e0_pu),
-        e_min_pu: get!(e_min_pu),
-        e_max_pu: get!(e_max_pu),
-        f_dev_max_hz: get!(f_dev_max_hz),
-        v_meas_max_pu: get!(v_meas_max_pu),
-        v_dc_min_pu: get!(v_dc_min_pu),
-        v_dc_max_pu: get!(v_dc_max_pu),
-        delay_compensation: get!(delay_compensation),
-        ramp_pu_per_s: get!(ramp_pu_per_s),
-        f_pll_hz: get!(f_pll_hz),
-        t_restart_s: get!(t_restart_s),
-        restart_max: get!(restart_max),
-        restart_window_s: get!(restart_window_s),
-    })
+        })
+    }
+}
+
+/// Field `name` of a converter layer, which must be set.
+fn spec_value<S: SpecValue>(
+    v: Option<S>,
+    n: &Namer<'_>,
+    name: &str,
+) -> Result<S::Value, ScenarioError> {
+    v.ok_or_else(|| n.missing(name))?
+        .value()
+        .map_err(|r| n.err(name, r))
 }
 
 /// The paper's single number: `0` off, `inf` unfiltered, else a low-pass

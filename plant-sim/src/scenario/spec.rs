@@ -51,46 +51,36 @@ pub enum VaName {
     Imc,
 }
 
-/// A converter-and-control file (`params/converters/*.toml`), or the
-/// `\[converter\]` table of a scenario that overrides one. Field names are
-/// those of `gfm_firmware::Params` (and of `Param::name`), plus `f_ff_hz`,
-/// `va` and the dc-link voltage `v_dc_v`. `file` names a file this layer
-/// is laid over (relative to the file that says it).
-#[derive(Clone, Debug, Default, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ConverterSpec {
-    pub file: Option<String>,
-    pub description: Option<String>,
-    pub s_base_va: Option<f64>,
-    pub v_base_ll_rms_v: Option<f64>,
-    pub f_base_hz: Option<f64>,
-    pub l_f_pu: Option<f64>,
-    pub r_f_pu: Option<f64>,
-    pub f_s_hz: Option<f64>,
-    pub l_v_pu: Option<f64>,
-    pub r_v_pu: Option<f64>,
-    pub f_ireg_hz: Option<f64>,
-    pub f_ff_hz: Option<FfHz>,
-    pub f_pqreg_hz: Option<f64>,
-    pub f_pq_filter_hz: Option<f64>,
-    pub va: Option<VaName>,
-    pub i_ref_limit_pu: Option<f64>,
-    pub i_trip_pu: Option<f64>,
-    pub e0_pu: Option<f64>,
-    pub e_min_pu: Option<f64>,
-    pub e_max_pu: Option<f64>,
-    pub f_dev_max_hz: Option<f64>,
-    pub v_meas_max_pu: Option<f64>,
-    pub v_dc_min_pu: Option<f64>,
-    pub v_dc_max_pu: Option<f64>,
-    pub delay_compensation: Option<bool>,
-    pub ramp_pu_per_s: Option<f64>,
-    pub f_pll_hz: Option<f64>,
-    pub t_restart_s: Option<f64>,
-    pub restart_max: Option<u32>,
-    pub restart_window_s: Option<f64>,
-    pub v_dc_v: Option<f64>,
+/// The TOML type of each kind of `gfm_firmware::params_schema!` field.
+#[allow(non_camel_case_types)]
+pub mod kind {
+    pub type real = f64;
+    pub type count = u32;
+    pub type flag = bool;
+    pub type feedforward = super::FfHz;
+    pub type va = super::VaName;
 }
+
+macro_rules! converter_spec {
+    (() $({ $(#[$doc:meta])* $field:ident $toml:ident $kind:ident $param:tt })*) => {
+        /// A converter-and-control file (`params/converters/*.toml`), or the
+        /// `\[converter\]` table of a scenario that overrides one: every field of
+        /// `gfm_firmware::Params` (named as by `Param::name`, so `f_ff_hz` for the
+        /// feedforward), plus the dc-link voltage `v_dc_v`. `file` names a file
+        /// this layer is laid over (relative to the file that says it).
+        #[derive(Clone, Debug, Default, PartialEq, Deserialize)]
+        #[serde(deny_unknown_fields)]
+        pub struct ConverterSpec {
+            pub file: Option<String>,
+            pub description: Option<String>,
+            $($(#[$doc])* pub $toml: Option<kind::$kind>,)*
+            /// Dc-link voltage \[V\] (an ideal source).
+            pub v_dc_v: Option<f64>,
+        }
+    };
+}
+
+gfm_firmware::params_schema!(converter_spec);
 
 /// A grid impedance, given either in SI or against the converter's bases.
 /// Each quantity one way only: `l_g_h` or `scr` (inductive:

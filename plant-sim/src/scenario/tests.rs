@@ -609,3 +609,24 @@ fn overrides_are_validated_as_the_file_is_with_the_same_errors() {
     assert_eq!(unknown.kind, ScenarioErrorKind::Syntax);
     assert!(unknown.reason.contains("no_such"), "{unknown}");
 }
+
+#[test]
+fn every_field_of_the_schema_is_read_from_the_converter_file() {
+    // Each field of `Params` removed in turn from a complete file is
+    // reported missing under its own name: the generated layer and its
+    // resolution cover every field.
+    let s = Scratch::new("every-field");
+    let conv = std::fs::read_to_string(s.dir.join("converters/table-i.toml")).unwrap();
+    for name in Params::<f64>::FIELD_NAMES {
+        let text: String = conv
+            .lines()
+            .filter(|l| l.split('=').next().map(str::trim) != Some(name))
+            .map(|l| format!("{l}\n"))
+            .collect();
+        assert_ne!(text.len(), conv.len(), "table-i.toml does not set {name}");
+        let path = s.write("converters/without.toml", &text);
+        let e = load_converter(&path).unwrap_err();
+        assert_eq!(e.field.as_deref(), Some(*name), "{e}");
+        assert!(e.reason.starts_with("missing"), "{e}");
+    }
+}
