@@ -1,4 +1,4 @@
-//! Bad input, parts 2 and 3 (issue 5, section 3): two tables.
+//! Bad input: two tables.
 //!
 //! 1. Invalid parameter sets: each field of `gfm_firmware::Params` out of
 //!    range in turn (and the references and the online feedforward), each
@@ -80,7 +80,7 @@ use Breakage::Field;
 /// Table I: f_s = 4 kHz (Nyquist 2 kHz, f_s/9 = 444.4 Hz), f_ireg = 200 Hz,
 /// f_pqreg = 5 Hz, |i_r| limit 1.2 pu, E clamp [0.5, 1.5] pu, f_base 50 Hz.
 const PARAM_CASES: &[ParamCase] = &[
-    // Plausibility bounds (docs/parameters.md), first the cases of issue 9.
+    // Plausibility bounds (docs/parameters.md).
     ParamCase {
         what: "L_f 1e4 pu (gave e_ref = NaN with the gates on in f32)",
         breakage: Field(|p| p.l_f_pu = 1e4),
@@ -516,7 +516,7 @@ const fn bad(
 }
 
 const SCENARIO_CASES: &[ScenarioCase] = &[
-    // Absurd magnitudes (issue 9), refused at load with the field and the bound.
+    // Absurd magnitudes, refused at load with the field and the bound.
     bad(
         "s-base-1e300.toml",
         Invalid,

@@ -1,4 +1,4 @@
-//! Grid events (issue 5, section 2): the Table I converter with the IMC
+//! Grid events: the Table I converter with the IMC
 //! virtual admittance at `P_r = 0.5`, `Q_r = 0.3` pu, on the paper's grid
 //! (SCR 18 with `C_g`) and on a weak grid (SCR 2, no `C_g`). One table, one
 //! loop. Each row's scenario is a file under `params/scenarios/events/`, so

@@ -1,4 +1,4 @@
-//! The simulator says when a result is not what was asked for (issue 9):
+//! The simulator says when a result is not what was asked for:
 //! two tables.
 //!
 //! 1. `WARNING_CASES`: scenarios under `hil-tests/fixtures/honest/` whose

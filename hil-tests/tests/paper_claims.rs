@@ -1,4 +1,4 @@
-//! The paper's claims (issue 5, section 1): one table, one loop per cost
+//! The paper's claims: one table, one loop per cost
 //! class. Each row names the claim, where the paper makes it, what is
 //! asserted and the number it checks against; its inputs are scenario files
 //! under `params/scenarios/`. The report prints every measured number next
@@ -40,7 +40,7 @@ const fn agreement(
 const fn verdicts_agree(scenario: &'static str) -> Claim {
     Claim {
         name: "verdicts agree: eigenvalues, Nyquist, time domain",
-        paper: "issue 5",
+        paper: "beyond the paper",
         asserts: "per analysed segment: time domain stable iff Nyquist Z = 0 iff no eigenvalue |z| >= 1 (f64 and f32 controller)",
         test: Test::VerdictsAgree(VerdictsAgree { scenario }),
     }
