@@ -142,9 +142,6 @@ pub struct RowResult {
     /// The row could not be run (a scenario that does not load, an
     /// analysis error): a failure.
     pub error: Option<String>,
-    /// The row waits for an API that does not exist yet: neither pass nor
-    /// fail, printed as TODO.
-    pub todo: Option<String>,
     /// Wall time of the row.
     pub wall: Duration,
 }
@@ -176,14 +173,14 @@ impl RowResult {
         self.notes.push(note.into());
     }
 
-    /// Passed: ran, is not a TODO, and every check holds.
+    /// Passed: ran, and every check holds.
     pub fn passed(&self) -> bool {
-        self.error.is_none() && self.todo.is_none() && self.checks.iter().all(Check::passed)
+        self.error.is_none() && self.checks.iter().all(Check::passed)
     }
 
-    /// Failed: could not run, or a check missed (a TODO is not a failure).
+    /// Failed: could not run, or a check missed.
     pub fn failed(&self) -> bool {
-        self.todo.is_none() && (self.error.is_some() || self.checks.iter().any(|c| !c.passed()))
+        !self.passed()
     }
 
     /// One line per way the row failed: the row, its reference, the
@@ -193,9 +190,6 @@ impl RowResult {
         let mut lines = Vec::new();
         if let Some(e) = &self.error {
             lines.push(format!("{head}: could not run: {e}"));
-        }
-        if self.todo.is_some() {
-            return lines;
         }
         for c in self.checks.iter().filter(|c| !c.passed()) {
             lines.push(format!(
@@ -218,13 +212,10 @@ impl RowResult {
 pub fn report(title: &str, rows: &[RowResult]) -> String {
     use fmt::Write as _;
     let mut s = String::new();
-    let (mut pass, mut fail, mut todo) = (0, 0, 0);
+    let (mut pass, mut fail) = (0, 0);
     let _ = writeln!(s, "\n== {title}");
     for r in rows {
-        let status = if r.todo.is_some() {
-            todo += 1;
-            "TODO"
-        } else if r.passed() {
+        let status = if r.passed() {
             pass += 1;
             "pass"
         } else {
@@ -238,9 +229,6 @@ pub fn report(title: &str, rows: &[RowResult]) -> String {
             r.reference,
             r.wall.as_secs_f64()
         );
-        if let Some(t) = &r.todo {
-            let _ = writeln!(s, "       TODO: {t}");
-        }
         if let Some(e) = &r.error {
             let _ = writeln!(s, "       error: {e}");
         }
@@ -259,12 +247,12 @@ pub fn report(title: &str, rows: &[RowResult]) -> String {
             let _ = writeln!(s, "       .    {n}");
         }
     }
-    let _ = writeln!(s, "== {title}: {pass} passed, {fail} failed, {todo} TODO");
+    let _ = writeln!(s, "== {title}: {pass} passed, {fail} failed");
     s
 }
 
 /// Prints the report and panics, naming every failed check, unless all
-/// rows passed (TODO rows aside).
+/// rows passed.
 pub fn assert_all_passed(title: &str, rows: &[RowResult]) {
     println!("{}", report(title, rows));
     let failures: Vec<String> = rows.iter().flat_map(RowResult::failure_lines).collect();
@@ -312,9 +300,13 @@ mod tests {
     }
 
     #[test]
-    fn a_todo_row_neither_passes_nor_fails() {
+    fn a_row_that_could_not_run_fails_with_its_error() {
         let mut r = RowResult::new("x", "y");
-        r.todo = Some("needs an API".into());
-        assert!(!r.passed() && !r.failed() && r.failure_lines().is_empty());
+        r.error = Some("no such scenario".into());
+        assert!(r.failed() && !r.passed());
+        assert_eq!(
+            r.failure_lines(),
+            ["`x` (y): could not run: no such scenario"]
+        );
     }
 }

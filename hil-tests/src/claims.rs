@@ -83,11 +83,6 @@ pub enum Test {
     /// The injection-measured admittance of the simulation agrees with the
     /// models.
     Agreement(Agreement),
-    /// Waits for an API that does not exist yet.
-    Todo {
-        /// What it needs.
-        needs: &'static str,
-    },
 }
 
 /// What a segment of a run must show.
@@ -313,10 +308,6 @@ impl Runner {
             Test::Passivity(p) => passivity(p, &mut r),
             Test::VerdictsAgree(v) => self.verdicts_agree(v, &mut r),
             Test::Agreement(a) => agreement(a, &mut r),
-            Test::Todo { needs } => {
-                r.todo = Some((*needs).to_owned());
-                Ok(())
-            }
         };
         if let Err(e) = outcome {
             r.error = Some(e);

@@ -257,7 +257,7 @@ const CLAIMS: &[Claim] = &[
         verdicts_agree("lab-imc-ff1500.toml"),
 ];
 
-/// The analytic rows (and TODO rows): milliseconds each.
+/// The analytic rows: milliseconds each.
 #[test]
 fn paper_claims_frequency_domain() {
     let mut runner = Runner::new();

@@ -60,11 +60,6 @@ impl Size {
     };
 }
 
-/// The paper's `f_ff` as one number: `0` off, `inf` unfiltered.
-pub fn f_ff_number(ff: Feedforward<f64>) -> f64 {
-    ff.f_ff_hz()
-}
-
 /// `f_ff = 1500 Hz`, `f_ff = 0 (off)`, `f_ff = inf` for labels and CSV.
 pub fn ff_label(ff: Feedforward<f64>) -> String {
     match ff {
