@@ -678,6 +678,36 @@ impl<T: Real> Controller<T> {
     }
 }
 
+#[cfg(feature = "state-vector")]
+impl<T> crate::state_vector::StateVector<T> for ControllerState<T> {
+    const LEN: usize = <PowerLoopState<T> as crate::state_vector::StateVector<T>>::LEN
+        + <VaState<T> as crate::state_vector::StateVector<T>>::LEN
+        + SectionState::<T>::LEN
+        + <CurrentControllerState<T> as crate::state_vector::StateVector<T>>::LEN;
+
+    fn visit<V: crate::state_vector::Visitor<T>>(&mut self, v: &mut V) {
+        use crate::state_vector::Quantity;
+        let Self {
+            power,
+            va,
+            ff,
+            pi,
+            current_limited,
+        } = self;
+        v.enter("power");
+        power.visit(v);
+        v.leave();
+        v.enter("va");
+        va.visit(v);
+        v.leave();
+        ff.visit_as(v, "ff", Quantity::Voltage, Quantity::Voltage);
+        v.enter("pi");
+        pi.visit(v);
+        v.leave();
+        v.flag("current_limited", current_limited);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

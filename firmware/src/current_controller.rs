@@ -170,6 +170,18 @@ pub fn clamp_norm<T: Real>(x: Complex<T>, max: T) -> Complex<T> {
     }
 }
 
+#[cfg(feature = "state-vector")]
+impl<T> crate::state_vector::StateVector<T> for CurrentControllerState<T> {
+    const LEN: usize = 4;
+
+    fn visit<V: crate::state_vector::Visitor<T>>(&mut self, v: &mut V) {
+        use crate::state_vector::Quantity;
+        let Self { integ, err_prev } = self;
+        v.complex("integ", Quantity::Voltage, integ);
+        v.complex("err_prev", Quantity::Current, err_prev);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

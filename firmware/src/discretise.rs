@@ -158,22 +158,29 @@ pub fn polyval<T: Real>(coeffs: &[T], s: Complex<T>) -> Complex<T> {
     acc
 }
 
-/// A 2x2 complex matrix `[[dd, dq], [qd, qq]]` (a dq-frame transfer matrix at
-/// one frequency).
-pub type Mat2<T> = [[Complex<T>; 2]; 2];
+#[cfg(feature = "state-vector")]
+impl<T> SectionState<T> {
+    /// Passes `u[n-1]` and `y[n-1]` to `v` as the sub-state `name`, with the
+    /// quantities of the section's input and output.
+    pub fn visit_as<V: crate::state_vector::Visitor<T>>(
+        &mut self,
+        v: &mut V,
+        name: &'static str,
+        u: crate::state_vector::Quantity,
+        y: crate::state_vector::Quantity,
+    ) {
+        let Self {
+            u: u_prev,
+            y: y_prev,
+        } = self;
+        v.enter(name);
+        v.complex("u", u, u_prev);
+        v.complex("y", y, y_prev);
+        v.leave();
+    }
 
-/// The dq transfer matrix of a complex-vector transfer function `G` at `s`,
-/// given `G(s)` and `G(conj s)`.
-///
-/// Writing `G = G_R + j G_I` with real-coefficient parts
-/// `G_R(s) = (G(s) + conj G(conj s))/2`, `G_I(s) = (G(s) - conj G(conj s))/(2j)`,
-/// `y = G x` on `x = x_d + j x_q` is `[[G_R, -G_I], [G_I, G_R]]`.
-pub fn complex_vector_to_dq<T: Real>(g_s: Complex<T>, g_at_conj_s: Complex<T>) -> Mat2<T> {
-    let gb = g_at_conj_s.conj();
-    let half = T::lit(0.5);
-    let g_r = (g_s + gb) * half;
-    let g_i = (g_s - gb) * Complex::new(T::zero(), -half);
-    [[g_r, -g_i], [g_i, g_r]]
+    /// The number of reals [`SectionState::visit_as`] passes.
+    pub const LEN: usize = 4;
 }
 
 #[cfg(test)]
@@ -242,16 +249,6 @@ mod tests {
         let mut st = d.steady_state(u);
         let y = d.tick(&mut st, u);
         assert!((y - u).norm() < 1e-12);
-    }
-
-    #[test]
-    fn complex_vector_to_dq_of_a_rotation_is_the_rotation_matrix() {
-        // G = e^{-j phi} (constant): [[cos, sin], [-sin, cos]].
-        let phi = 0.4_f64;
-        let g = Complex::new(phi.cos(), -phi.sin());
-        let m = complex_vector_to_dq(g, g);
-        assert!((m[0][0].re - phi.cos()).abs() < 1e-15 && (m[0][1].re - phi.sin()).abs() < 1e-15);
-        assert!((m[1][0].re + phi.sin()).abs() < 1e-15 && (m[1][1].re - phi.cos()).abs() < 1e-15);
     }
 
     #[test]

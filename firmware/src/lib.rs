@@ -32,6 +32,8 @@ pub mod feedforward;
 pub mod params;
 pub mod power_loops;
 pub mod real;
+#[cfg(feature = "state-vector")]
+pub mod state_vector;
 pub mod supervisor;
 pub mod transforms;
 pub mod virtual_admittance;
@@ -41,7 +43,7 @@ mod testbench;
 
 pub use controller::{Controller, ControllerState, Fault, Measurements, Output, Status, Telemetry};
 pub use current_controller::{CurrentController, CurrentControllerState};
-pub use discretise::{complex_vector_to_dq, FirstOrder, Mat2, Section, SectionState, Tustin};
+pub use discretise::{FirstOrder, Section, SectionState, Tustin};
 pub use feedforward::{Feedforward, FeedforwardFilter};
 pub use num_complex::Complex;
 pub use params::{

@@ -259,6 +259,25 @@ impl<T: Real> PowerLoopGains<T> {
     }
 }
 
+#[cfg(feature = "state-vector")]
+impl<T> crate::state_vector::StateVector<T> for PowerLoopState<T> {
+    const LEN: usize = 3 + SectionState::<T>::LEN;
+
+    fn visit<V: crate::state_vector::Visitor<T>>(&mut self, v: &mut V) {
+        use crate::state_vector::Quantity;
+        let Self {
+            theta_rad,
+            omega_int_rad_s,
+            e_int_pu,
+            filter,
+        } = self;
+        v.real("theta", Quantity::Angle, theta_rad);
+        v.real("omega_int", Quantity::AngularFrequency, omega_int_rad_s);
+        v.real("e_int", Quantity::PerUnit, e_int_pu);
+        filter.visit_as(v, "filter", Quantity::PowerPu, Quantity::PowerPu);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

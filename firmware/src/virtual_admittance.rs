@@ -341,13 +341,29 @@ impl<T: Real> VirtualAdmittance<T> {
     }
 }
 
+#[cfg(feature = "state-vector")]
+impl<T> crate::state_vector::StateVector<T> for VaState<T> {
+    const LEN: usize = 3 * SectionState::<T>::LEN;
+
+    fn visit<V: crate::state_vector::Visitor<T>>(&mut self, v: &mut V) {
+        use crate::state_vector::Quantity;
+        let Self { ff, s_a, s_c } = self;
+        // ff filters the EMF error (V); s_a takes `r_a x - a/k_p g_e` (A/s)
+        // to a current; s_c takes a voltage to a current.
+        ff.visit_as(v, "ff", Quantity::Voltage, Quantity::Voltage);
+        s_a.visit_as(v, "s_a", Quantity::CurrentRate, Quantity::Current);
+        s_c.visit_as(v, "s_c", Quantity::Voltage, Quantity::Current);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::discretise::{complex_vector_to_dq, Mat2};
     use crate::params::{Params, TABLE_I, TABLE_II_5KW};
 
     type C = Complex<f64>;
+    /// A dq transfer matrix at one frequency, `[[dd, dq], [qd, qq]]`.
+    type Mat2<T> = [[Complex<T>; 2]; 2];
 
     fn design(base: &Params<f64>, va: VaDesign, ff: Feedforward<f64>) -> Design<f64> {
         let mut p = *base;
@@ -445,8 +461,13 @@ mod tests {
         }
     }
 
+    /// The dq matrix `[[G_R, -G_I], [G_I, G_R]]` of the complex-vector VA,
+    /// `G_R(s) = (G(s) + conj G(conj s))/2`, `G_I(s) = (G(s) - conj G(conj s))/(2j)`.
     fn va_matrix(va: &VaContinuous<f64>, s: C) -> Mat2<f64> {
-        complex_vector_to_dq(va.eval(s), va.eval(s.conj()))
+        let (g, g_bar) = (va.eval(s), va.eval(s.conj()).conj());
+        let g_r = (g + g_bar) * 0.5;
+        let g_i = (g - g_bar) * C::new(0.0, -0.5);
+        [[g_r, -g_i], [g_i, g_r]]
     }
 
     const FEEDFORWARDS: [Feedforward<f64>; 5] = [

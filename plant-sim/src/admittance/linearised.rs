@@ -21,7 +21,7 @@
 //! `X_{k+1} = F(X_k)`. `delta_0` is chosen so that at `X*` the controller's
 //! angle is the frame's: the frame is the controller's dq frame at the
 //! operating point (`d` along `v_r`), the frame of the analytic model
-//! (`docs/admittance-model.md` §1). State names: [`STATE_NAMES`].
+//! (`docs/admittance-model.md` §1). State names: [`full_state_names`].
 //!
 //! `X*` is found by Newton's method on `F(X) - X`, from the analytic
 //! operating point ([`OperatingPoint::solve`]) mapped into the states
@@ -72,75 +72,212 @@ use super::{Admittance, OperatingPoint};
 use crate::engine::Engine;
 use crate::plant::{ContinuousModel, NetworkState, IDX_I_F, IDX_V, N_STATES};
 use crate::scenario::Scenario;
+use gfm_firmware::state_vector::{Quantity, StateVector, Visitor};
 use gfm_firmware::{
-    clarke, inv_clarke, Complex, ControllerState, Design, Feedforward, FeedforwardFilter, Real,
-    SectionState, Tustin,
+    clarke, inv_clarke, Complex, ControllerState, CurrentControllerState, Design, Feedforward,
+    FeedforwardFilter, PowerLoopState, Real, SectionState, Tustin, VaState,
 };
 use nalgebra::{DMatrix, Matrix2, SMatrix};
 use num_complex::Complex64;
 use serde::Serialize;
 use std::f64::consts::{PI, TAU};
+use std::sync::OnceLock;
 
-/// Number of states of the full (unpruned) map.
-pub const N_FULL: usize = 37;
+/// The engine's own states before the controller's: the network, the
+/// converter voltage queued for the coming period and the one held over the
+/// last.
+const N_ENGINE: usize = 10;
+/// Number of states of the full (unpruned) map: the engine's, then every
+/// number of [`ControllerState`] in the order its [`StateVector`] visits.
+pub const N_FULL: usize = N_ENGINE + <ControllerState<f64> as StateVector<f64>>::LEN;
 
-// Layout of the full state vector (dq pairs as consecutive `d`, `q`).
+// Layout of the engine's states (dq pairs as consecutive `d`, `q`).
 const NET: usize = 0; // 6: i_f, v, i_g
 const E_NEXT: usize = 6; // 2
 const E_HELD: usize = 8; // 2
-const THETA: usize = 10;
-const OMEGA_INT: usize = 11;
-const E_INT: usize = 12;
-const PQ_FILTER: usize = 13; // 4: u (P, Q), y (P, Q)
-const VA_FF: usize = 17; // 4: u, y
-const VA_SA: usize = 21; // 4
-const VA_SC: usize = 25; // 4
-const FF: usize = 29; // 4
-const PI_INTEG: usize = 33; // 2
-const PI_ERR: usize = 35; // 2
+/// The controller's states start here.
+const CTRL: usize = N_ENGINE;
+
+const ENGINE_NAMES: [&str; N_ENGINE] = [
+    "i_f_d", "i_f_q", "v_d", "v_q", "i_g_d", "i_g_q", "e_next_d", "e_next_q", "e_held_d",
+    "e_held_q",
+];
+
+/// Names and quantities of the states of the full map.
+struct Layout {
+    names: Vec<String>,
+    /// The controller's quantity of each state (`None`: the engine's).
+    quantities: Vec<Option<Quantity>>,
+    /// The power loop's angle, `theta - vartheta_k`.
+    theta: usize,
+}
+
+impl Layout {
+    fn get() -> &'static Layout {
+        static LAYOUT: OnceLock<Layout> = OnceLock::new();
+        LAYOUT.get_or_init(|| {
+            let mut d = Describe::default();
+            ControllerState::<f64>::default().visit(&mut d);
+            let mut names: Vec<String> = ENGINE_NAMES.iter().map(|&n| n.to_owned()).collect();
+            names.extend(d.names);
+            let mut quantities = vec![None; N_ENGINE];
+            quantities.extend(d.quantities.into_iter().map(Some));
+            assert_eq!(
+                names.len(),
+                N_FULL,
+                "ControllerState's LEN and visit disagree"
+            );
+            let theta = names
+                .iter()
+                .position(|n| n == "power.theta_minus_frame")
+                .expect("the power loop's angle is a controller state");
+            Layout {
+                names,
+                quantities,
+                theta,
+            }
+        })
+    }
+
+    /// An angle: differences and residuals are taken modulo `2 pi`.
+    fn is_angle(&self, i: usize) -> bool {
+        self.quantities[i] == Some(Quantity::Angle)
+    }
+}
 
 /// Names of the states of the full map, in order. Pairs are `d`, `q` in the
 /// grid frame (alpha-beta quantities rotated by `-vartheta_k`) or the real
-/// and imaginary parts of a controller signal in its own frame.
-pub const STATE_NAMES: [&str; N_FULL] = [
-    "i_f_d",
-    "i_f_q",
-    "v_d",
-    "v_q",
-    "i_g_d",
-    "i_g_q",
-    "e_next_d",
-    "e_next_q",
-    "e_held_d",
-    "e_held_q",
-    "theta_minus_frame",
-    "power.omega_int",
-    "power.e_int",
-    "power.filter.u_p",
-    "power.filter.u_q",
-    "power.filter.y_p",
-    "power.filter.y_q",
-    "va.ff.u_d",
-    "va.ff.u_q",
-    "va.ff.y_d",
-    "va.ff.y_q",
-    "va.s_a.u_d",
-    "va.s_a.u_q",
-    "va.s_a.y_d",
-    "va.s_a.y_q",
-    "va.s_c.u_d",
-    "va.s_c.u_q",
-    "va.s_c.y_d",
-    "va.s_c.y_q",
-    "ff.u_d",
-    "ff.u_q",
-    "ff.y_d",
-    "ff.y_q",
-    "pi.integ_d",
-    "pi.integ_q",
-    "pi.err_prev_d",
-    "pi.err_prev_q",
-];
+/// and imaginary parts of a controller signal in its own frame (`_p`, `_q`
+/// for a power); an angle is its deviation from the frame (`_minus_frame`).
+pub fn full_state_names() -> &'static [String] {
+    &Layout::get().names
+}
+
+/// Records the controller's state names (`power.filter.u_p`) and quantities.
+#[derive(Default)]
+struct Describe {
+    path: Vec<&'static str>,
+    names: Vec<String>,
+    quantities: Vec<Quantity>,
+}
+
+impl Describe {
+    fn push(&mut self, name: &str, suffix: &str, q: Quantity) {
+        let mut s = String::new();
+        for p in &self.path {
+            s.push_str(p);
+            s.push('.');
+        }
+        s.push_str(name);
+        s.push_str(suffix);
+        self.names.push(s);
+        self.quantities.push(q);
+    }
+}
+
+impl<T> Visitor<T> for Describe {
+    fn enter(&mut self, name: &'static str) {
+        self.path.push(name);
+    }
+    fn leave(&mut self) {
+        self.path.pop();
+    }
+    fn real(&mut self, name: &'static str, q: Quantity, _: &mut T) {
+        let suffix = if q == Quantity::Angle {
+            "_minus_frame"
+        } else {
+            ""
+        };
+        self.push(name, suffix, q);
+    }
+    fn complex(&mut self, name: &'static str, q: Quantity, _: &mut Complex<T>) {
+        let (re, im) = if q == Quantity::PowerPu {
+            ("_p", "_q")
+        } else {
+            ("_d", "_q")
+        };
+        self.push(name, re, q);
+        self.push(name, im, q);
+    }
+    fn flag(&mut self, _: &'static str, _: &mut bool) {}
+}
+
+/// Reads a controller state into `out`; an angle as its deviation from
+/// `frame_rad`.
+struct Read<'a> {
+    out: &'a mut [f64],
+    at: usize,
+    frame_rad: f64,
+}
+
+impl<T: Real> Visitor<T> for Read<'_> {
+    fn enter(&mut self, _: &'static str) {}
+    fn leave(&mut self) {}
+    fn real(&mut self, _: &'static str, q: Quantity, x: &mut T) {
+        let v = x.to_f64_lossless();
+        self.out[self.at] = if q == Quantity::Angle {
+            wrap(v - self.frame_rad)
+        } else {
+            v
+        };
+        self.at += 1;
+    }
+    fn complex(&mut self, name: &'static str, _: Quantity, z: &mut Complex<T>) {
+        // A pair is never an angle.
+        self.real(name, Quantity::PerUnit, &mut z.re);
+        self.real(name, Quantity::PerUnit, &mut z.im);
+    }
+    fn flag(&mut self, _: &'static str, _: &mut bool) {}
+}
+
+/// Writes `src` into a controller state; an angle as `frame_rad` plus its
+/// deviation. Flags keep their value.
+struct Write<'a> {
+    src: &'a [f64],
+    at: usize,
+    frame_rad: f64,
+}
+
+impl<T: Real> Visitor<T> for Write<'_> {
+    fn enter(&mut self, _: &'static str) {}
+    fn leave(&mut self) {}
+    fn real(&mut self, _: &'static str, q: Quantity, x: &mut T) {
+        let v = self.src[self.at];
+        *x = T::lit(if q == Quantity::Angle {
+            wrap(self.frame_rad + v)
+        } else {
+            v
+        });
+        self.at += 1;
+    }
+    fn complex(&mut self, name: &'static str, _: Quantity, z: &mut Complex<T>) {
+        self.real(name, Quantity::PerUnit, &mut z.re);
+        self.real(name, Quantity::PerUnit, &mut z.im);
+    }
+    fn flag(&mut self, _: &'static str, _: &mut bool) {}
+}
+
+/// `state`'s numbers, an angle relative to `frame_rad`, into `out`.
+fn read_state<T: Real, S: StateVector<T> + Clone>(state: &S, frame_rad: f64, out: &mut [f64]) {
+    let mut r = Read {
+        out,
+        at: 0,
+        frame_rad,
+    };
+    state.clone().visit(&mut r);
+    debug_assert_eq!(r.at, S::LEN);
+}
+
+/// Writes `src` (as [`read_state`] gives it) into `state`.
+fn write_state<T: Real, S: StateVector<T>>(state: &mut S, frame_rad: f64, src: &[f64]) {
+    let mut w = Write {
+        src,
+        at: 0,
+        frame_rad,
+    };
+    state.visit(&mut w);
+    debug_assert_eq!(w.at, S::LEN);
+}
 
 type Full = [f64; N_FULL];
 
@@ -224,7 +361,7 @@ pub struct Linearised {
     pub z_base_ohm: f64,
     /// Loop delay `tau_d = (n + 1/2) T_s` \[s\].
     pub tau_d_s: f64,
-    /// Indices into [`STATE_NAMES`] of the states kept, in the order of `a`.
+    /// Indices into [`full_state_names`] of the states kept, in the order of `a`.
     pub kept: Vec<usize>,
     /// `A = dF/dX` over the kept states.
     pub a: DMatrix<f64>,
@@ -251,34 +388,26 @@ pub struct Linearised {
 /// Scale of each state for the difference steps and the residual.
 fn scales(design: &Design<f64>, x: &Full) -> Full {
     let (v, i) = (design.bases.v_peak_v, design.bases.i_peak_a);
-    let a = design.k_i / design.k_p;
     let mut s = [1.0; N_FULL];
-    let mut set =
-        |at: usize, n: usize, value: f64| s[at..at + n].iter_mut().for_each(|e| *e = value);
-    set(NET, 2, i);
-    set(NET + 2, 2, v);
-    set(NET + 4, 2, i);
-    set(E_NEXT, 4, v);
-    set(THETA, 1, 1.0);
-    set(OMEGA_INT, 1, design.bases.omega_rad_s * 1e-2);
-    set(E_INT, 1, 1.0);
-    set(PQ_FILTER, 4, 1.0);
-    set(VA_FF, 4, v);
-    set(VA_SA, 2, i * a);
-    set(VA_SA + 2, 2, i);
-    set(VA_SC, 2, v);
-    set(VA_SC + 2, 2, i);
-    set(FF, 4, v);
-    set(PI_INTEG, 2, v);
-    set(PI_ERR, 2, i);
+    s[NET..NET + 2].fill(i);
+    s[NET + 2..NET + 4].fill(v);
+    s[NET + 4..NET + 6].fill(i);
+    s[E_NEXT..E_HELD + 2].fill(v);
+    for (e, q) in s.iter_mut().zip(&Layout::get().quantities) {
+        if let Some(q) = q {
+            *e = match q {
+                Quantity::Angle | Quantity::PerUnit | Quantity::PowerPu => 1.0,
+                Quantity::AngularFrequency => design.bases.omega_rad_s * 1e-2,
+                Quantity::Voltage => v,
+                Quantity::Current => i,
+                Quantity::CurrentRate => i * design.k_i / design.k_p,
+            };
+        }
+    }
     for (k, e) in s.iter_mut().enumerate() {
         *e = e.max(x[k].abs());
     }
     s
-}
-
-fn c64<T: Real>(z: Complex<T>) -> Complex64 {
-    Complex64::new(z.re.to_f64_lossless(), z.im.to_f64_lossless())
 }
 
 fn ct<T: Real>(z: Complex64) -> Complex<T> {
@@ -292,18 +421,6 @@ fn pair(x: &Full, at: usize) -> Complex64 {
 fn set_pair(x: &mut Full, at: usize, z: Complex64) {
     x[at] = z.re;
     x[at + 1] = z.im;
-}
-
-fn set_section<T: Real>(x: &mut Full, at: usize, s: &SectionState<T>) {
-    set_pair(x, at, c64(s.u));
-    set_pair(x, at + 2, c64(s.y));
-}
-
-fn section<T: Real>(x: &Full, at: usize) -> SectionState<T> {
-    SectionState {
-        u: ct(pair(x, at)),
-        y: ct(pair(x, at + 2)),
-    }
 }
 
 fn wrap(x: f64) -> f64 {
@@ -327,9 +444,8 @@ impl<T: Real> Map<T> {
         e.plant().source_angle_rad() + self.delta_0
     }
 
-    /// Writes `x` (frame `vartheta`) into `e`; `v_offset` is added to the
-    /// PCC voltage the controller samples (grid frame, V).
-    fn write(&self, e: &mut Engine<T>, x: &Full, v_offset: Complex64) {
+    /// Writes `x` (frame `vartheta`) into `e`.
+    fn write(&self, e: &mut Engine<T>, x: &Full) {
         let r = Complex64::from_polar(1.0, self.frame(e));
         let mut net = NetworkState::zeros();
         for m in 0..3 {
@@ -341,26 +457,8 @@ impl<T: Real> Map<T> {
         e.set_next_converter_voltage_abc_v(inv_clarke(pair(x, E_NEXT) * r));
         e.plant_mut()
             .hold_converter_voltage(inv_clarke(pair(x, E_HELD) * r));
-        if v_offset != Complex64::new(0.0, 0.0) {
-            let sensors = crate::plant::SensorModel {
-                offset_v_v: inv_clarke(v_offset * r),
-                ..Default::default()
-            };
-            // Finite offsets are always valid.
-            let _ = e.plant_mut().set_sensor_model(sensors);
-        }
-        let theta = wrap(self.frame(e) + x[THETA]);
-        let st = e.controller_mut().state_mut();
-        st.power.theta_rad = T::lit(theta);
-        st.power.omega_int_rad_s = T::lit(x[OMEGA_INT]);
-        st.power.e_int_pu = T::lit(x[E_INT]);
-        st.power.filter = section(x, PQ_FILTER);
-        st.va.ff = section(x, VA_FF);
-        st.va.s_a = section(x, VA_SA);
-        st.va.s_c = section(x, VA_SC);
-        st.ff = section(x, FF);
-        st.pi.integ = ct(pair(x, PI_INTEG));
-        st.pi.err_prev = ct(pair(x, PI_ERR));
+        let frame = self.frame(e);
+        write_state(e.controller_mut().state_mut(), frame, &x[CTRL..]);
     }
 
     fn read(&self, e: &Engine<T>) -> Full {
@@ -381,32 +479,27 @@ impl<T: Real> Map<T> {
         );
         let h = e.plant().held_converter_voltage_ab();
         set_pair(&mut x, E_HELD, Complex64::new(h[0], h[1]) * r);
-        let st: &ControllerState<T> = e.controller().state();
-        x[THETA] = wrap(st.power.theta_rad.to_f64_lossless() - self.frame(e));
-        x[OMEGA_INT] = st.power.omega_int_rad_s.to_f64_lossless();
-        x[E_INT] = st.power.e_int_pu.to_f64_lossless();
-        set_section(&mut x, PQ_FILTER, &st.power.filter);
-        set_section(&mut x, VA_FF, &st.va.ff);
-        set_section(&mut x, VA_SA, &st.va.s_a);
-        set_section(&mut x, VA_SC, &st.va.s_c);
-        set_section(&mut x, FF, &st.ff);
-        set_pair(&mut x, PI_INTEG, c64(st.pi.integ));
-        set_pair(&mut x, PI_ERR, c64(st.pi.err_prev));
+        read_state(e.controller().state(), self.frame(e), &mut x[CTRL..]);
         x
     }
 
     /// `F(x)` with an offset on the sampled PCC voltage.
     fn step(&self, x: &Full, v_offset: Complex64) -> Result<Full, LoopError> {
         let mut e = self.base.clone();
-        self.write(&mut e, x, v_offset);
-        e.step()?;
+        self.write(&mut e, x);
+        if v_offset == Complex64::new(0.0, 0.0) {
+            e.step()?;
+        } else {
+            let r = Complex64::from_polar(1.0, self.frame(&e));
+            e.step_with_sampled_voltage_offset(inv_clarke(v_offset * r))?;
+        }
         Ok(self.read(&e))
     }
 
     /// `y(x)`: `[v_d, v_q, i_d, i_q]` as sampled (true values), grid frame.
     fn output(&self, x: &Full) -> [f64; 4] {
         let mut e = self.base.clone();
-        self.write(&mut e, x, Complex64::new(0.0, 0.0));
+        self.write(&mut e, x);
         if e.is_delayed() {
             let next = e.next_converter_voltage_abc_v();
             e.plant_mut().hold_converter_voltage(next);
@@ -426,6 +519,7 @@ impl<T: Real> Map<T> {
         h: &Full,
         v_scale: f64,
     ) -> Result<(DMatrix<f64>, DMatrix<f64>), LoopError> {
+        let layout = Layout::get();
         let zero = Complex64::new(0.0, 0.0);
         let mut jf = DMatrix::zeros(N_FULL, N_FULL + 2);
         let mut jy = DMatrix::zeros(4, N_FULL);
@@ -438,7 +532,7 @@ impl<T: Real> Map<T> {
             let d = xp[i] - xm[i];
             for r in 0..N_FULL {
                 let mut diff = fp[r] - fm[r];
-                if r == THETA {
+                if layout.is_angle(r) {
                     diff = wrap(diff);
                 }
                 jf[(r, i)] = diff / d;
@@ -455,7 +549,7 @@ impl<T: Real> Map<T> {
             let (fp, fm) = (self.step(x, hv)?, self.step(x, -hv)?);
             for r in 0..N_FULL {
                 let mut diff = fp[r] - fm[r];
-                if r == THETA {
+                if layout.is_angle(r) {
                     diff = wrap(diff);
                 }
                 jf[(r, N_FULL + k)] = diff / (2.0 * v_scale);
@@ -558,6 +652,7 @@ impl Linearised {
             1e-13
         };
         let mut recentred = false;
+        let theta = Layout::get().theta;
         loop {
             let sc = scales(&design, &x);
             let h: Full = core::array::from_fn(|i| eps * sc[i]);
@@ -569,7 +664,7 @@ impl Linearised {
             let r: Vec<f64> = kept
                 .iter()
                 .map(|&i| {
-                    if i == THETA {
+                    if i == theta {
                         wrap(f[i] - x[i])
                     } else {
                         f[i] - x[i]
@@ -585,14 +680,14 @@ impl Linearised {
             if done && !recentred {
                 // Centre the frame on the controller's steady angle, once.
                 recentred = true;
-                let d = x[THETA];
+                let d = x[theta];
                 map.delta_0 += d;
                 let rot = Complex64::from_polar(1.0, -d);
                 for at in [NET, NET + 2, NET + 4, E_NEXT, E_HELD] {
                     let z = pair(&x, at) * rot;
                     set_pair(&mut x, at, z);
                 }
-                x[THETA] = 0.0;
+                x[theta] = 0.0;
                 if res < 1e-3 {
                     continue;
                 }
@@ -654,14 +749,15 @@ impl Linearised {
             for (k, &i) in kept.iter().enumerate() {
                 x[i] += dx[k];
             }
-            x[THETA] = wrap(x[THETA]);
+            x[theta] = wrap(x[theta]);
             iterations += 1;
         }
     }
 
     /// Names of the kept states, in the order of [`Linearised::a`].
     pub fn state_names(&self) -> Vec<&'static str> {
-        self.kept.iter().map(|&i| STATE_NAMES[i]).collect()
+        let names = full_state_names();
+        self.kept.iter().map(|&i| names[i].as_str()).collect()
     }
 
     /// Eigenvalues of `A`.
@@ -812,32 +908,38 @@ fn initial_guess<T: Real>(
     let n_d = if delayed { 1.0 } else { 0.0 };
     let e_r0 = h * Complex64::from_polar(1.0, w1 * (n_d * t - tau_c));
     let g = &d.power;
-    x[THETA] = 0.0;
-    x[OMEGA_INT] = w1 - g.omega0_rad_s;
-    x[E_INT] = op.e_pu - g.e0_pu;
     let pq = Complex64::new(op.p_pu, op.q_pu);
-    set_pair(&mut x, PQ_FILTER, pq);
-    set_pair(&mut x, PQ_FILTER + 2, pq);
+    let v_ff = match d.feedforward {
+        Feedforward::Off => Complex64::new(0.0, 0.0),
+        _ => v0,
+    };
+    let mut st = ControllerState::<f64> {
+        power: PowerLoopState {
+            // The deviation from the frame.
+            theta_rad: 0.0,
+            omega_int_rad_s: w1 - g.omega0_rad_s,
+            e_int_pu: op.e_pu - g.e0_pu,
+            filter: SectionState { u: pq, y: pq },
+        },
+        va: VaState::default(),
+        ff: FeedforwardFilter::new(d.feedforward, &Tustin::new(t)).steady_state(v0),
+        pi: CurrentControllerState {
+            integ: e_r0 - j * (d.omega_g_rad_s * d.l_f_h) * i0 - v_ff,
+            err_prev: Complex64::new(0.0, 0.0),
+        },
+        current_limited: false,
+    };
+    // The VA's steady state as the controller in `T` computes it.
     let v_r = Complex64::new(op.e_pu * d.bases.v_peak_v, 0.0);
     let va = map
         .base
         .controller()
         .virtual_admittance()
         .steady_state(ct::<T>(v_r - v0));
-    set_section(&mut x, VA_FF, &va.ff);
-    set_section(&mut x, VA_SA, &va.s_a);
-    set_section(&mut x, VA_SC, &va.s_c);
-    let ff = FeedforwardFilter::new(d.feedforward, &Tustin::new(t)).steady_state(v0);
-    set_section(&mut x, FF, &ff);
-    let v_ff = match d.feedforward {
-        Feedforward::Off => Complex64::new(0.0, 0.0),
-        _ => v0,
-    };
-    set_pair(
-        &mut x,
-        PI_INTEG,
-        e_r0 - j * (d.omega_g_rad_s * d.l_f_h) * i0 - v_ff,
-    );
+    let mut va_x = [0.0; <VaState<f64> as StateVector<f64>>::LEN];
+    read_state(&va, 0.0, &mut va_x);
+    write_state(&mut st.va, 0.0, &va_x);
+    read_state(&st, 0.0, &mut x[CTRL..]);
     x
 }
 
@@ -851,6 +953,13 @@ mod tests {
         let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
             .join(format!("../params/scenarios/{name}.toml"));
         Scenario::load(p).unwrap()
+    }
+
+    /// The scenario as the linearisation runs it.
+    fn setup_scenario(name: &str) -> Scenario {
+        let mut s = LoopSetup::default().apply(&scenario(name)).unwrap();
+        s.operating_point.ramp_s = 0.0;
+        s
     }
 
     #[test]
@@ -937,7 +1046,7 @@ mod tests {
             "v_q",
             "i_g_d",
             "e_next_q",
-            "theta_minus_frame",
+            "power.theta_minus_frame",
             "power.omega_int",
             "va.s_c.y_d",
             "ff.y_q",
@@ -986,7 +1095,7 @@ mod tests {
                 lin.newton_iterations
             );
             // The frame is the controller's: no angle offset at the fixed point.
-            assert!(lin.fixed_point[THETA].abs() < 1e-12);
+            assert!(lin.fixed_point[Layout::get().theta].abs() < 1e-12);
             // P and Q at the references.
             let op = &lin.operating_point;
             assert!(
@@ -994,6 +1103,80 @@ mod tests {
                 "{name}: {} {}",
                 op.p_pu,
                 op.q_pu
+            );
+        }
+    }
+
+    #[test]
+    fn every_controller_number_is_a_named_state_that_writes_and_reads_back() {
+        let names = full_state_names();
+        assert_eq!(names.len(), N_FULL);
+        for n in [
+            "power.theta_minus_frame",
+            "power.filter.y_q",
+            "va.s_a.u_d",
+            "ff.u_q",
+            "pi.err_prev_q",
+        ] {
+            assert!(names.iter().any(|m| m == n), "{n} missing: {names:?}");
+        }
+        let s = setup_scenario("sim-imc-ff50");
+        for frame in [0.0, 2.5] {
+            let map = Map {
+                base: Engine::<f64>::new(&s).unwrap(),
+                delta_0: frame,
+            };
+            // Distinct values, the angle within (-pi, pi).
+            let x: Full = core::array::from_fn(|k| 0.01 * (k as f64 + 1.0));
+            let mut e = map.base.clone();
+            map.write(&mut e, &x);
+            let back = map.read(&e);
+            for k in CTRL..N_FULL {
+                assert!(
+                    (back[k] - x[k]).abs() < 1e-15,
+                    "{}: wrote {} read {}",
+                    names[k],
+                    x[k],
+                    back[k]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn the_sampled_voltage_input_acts_as_a_sensor_offset_would() {
+        // The measurement input of the linearisation against the same
+        // offset applied by the plant's sensor model.
+        let s = setup_scenario("sim-conv-ff50");
+        let mut base = Engine::<f64>::new(&s).unwrap();
+        for _ in 0..40 {
+            base.step().unwrap();
+        }
+        let dv = [3.0, -1.0, -2.0];
+        let mut a = base.clone();
+        a.step_with_sampled_voltage_offset(dv).unwrap();
+        let mut b = base.clone();
+        let sensors = crate::plant::SensorModel {
+            offset_v_v: dv,
+            ..Default::default()
+        };
+        b.plant_mut().set_sensor_model(sensors).unwrap();
+        b.step().unwrap();
+        let (mut xa, mut xb) = ([0.0; N_FULL - CTRL], [0.0; N_FULL - CTRL]);
+        read_state(a.controller().state(), 0.0, &mut xa);
+        read_state(b.controller().state(), 0.0, &mut xb);
+        let mut unperturbed = base.clone();
+        unperturbed.step().unwrap();
+        let mut x0 = [0.0; N_FULL - CTRL];
+        read_state(unperturbed.controller().state(), 0.0, &mut x0);
+        assert!(xa != x0, "the offset changed nothing");
+        for k in 0..xa.len() {
+            assert!(
+                (xa[k] - xb[k]).abs() <= 1e-9 * (1.0 + xb[k].abs()),
+                "{}: {} vs {}",
+                full_state_names()[CTRL + k],
+                xa[k],
+                xb[k]
             );
         }
     }

@@ -412,7 +412,7 @@ impl<T: Real> Engine<T> {
     /// One control period (see the [module docs](self) for the order).
     #[inline]
     pub fn step(&mut self) -> Result<(), EngineError> {
-        self.advance(|_, _, host| *host)
+        self.advance(|_| {}, |_, _, host| *host)
     }
 
     /// One control period with an external controller in the loop (see the
@@ -431,12 +431,13 @@ impl<T: Real> Engine<T> {
         &mut self,
         external: impl FnOnce(&[Command<T>], &Measurements<T>, &Output<T>) -> Output<T>,
     ) -> Result<(), EngineError> {
-        self.advance(external)
+        self.advance(|_| {}, external)
     }
 
     #[inline(always)]
-    fn advance(
+    pub(super) fn advance(
         &mut self,
+        sense: impl FnOnce(&mut PlantMeasurements),
         external: impl FnOnce(&[Command<T>], &Measurements<T>, &Output<T>) -> Output<T>,
     ) -> Result<(), EngineError> {
         if self.k == self.next_event_tick {
@@ -450,7 +451,8 @@ impl<T: Real> Engine<T> {
             self.plant.hold_converter_voltage(self.e_next_abc_v);
         }
         let theta_source = self.plant.source_angle_rad();
-        let m = self.plant.measure();
+        let mut m = self.plant.measure();
+        sense(&mut m);
         let sampled = Measurements {
             i_abc_a: m.i_abc_a.map(T::lit),
             v_abc_v: m.v_abc_v.map(T::lit),

@@ -3,7 +3,7 @@
 //! numerical linearisation writes and a perturbation injection drives.
 //! Nothing here changes how the engine steps.
 
-use super::Engine;
+use super::{Engine, EngineError};
 use crate::plant::{Measurements as PlantMeasurements, Plant};
 use gfm_firmware::{Controller, Real};
 
@@ -33,6 +33,23 @@ impl<T: Real> Engine<T> {
     /// Overwrites the converter voltage queued for the coming period, abc, V.
     pub(crate) fn set_next_converter_voltage_abc_v(&mut self, e_abc_v: [f64; 3]) {
         self.e_next_abc_v = e_abc_v;
+    }
+
+    /// One control period with `dv_abc_v` added to the PCC voltage the
+    /// controller samples (after the sensor model), V: the measurement
+    /// input of the numerical linearisation. The plant sees no change.
+    pub(crate) fn step_with_sampled_voltage_offset(
+        &mut self,
+        dv_abc_v: [f64; 3],
+    ) -> Result<(), EngineError> {
+        self.advance(
+            |m| {
+                for (v, dv) in m.v_abc_v.iter_mut().zip(dv_abc_v) {
+                    *v += dv;
+                }
+            },
+            |_, _, host| *host,
+        )
     }
 
     /// What the controller sampled at the last tick.
