@@ -1,5 +1,5 @@
 use super::*;
-use gfm_firmware::{TABLE_I, TABLE_II_1KW, TABLE_II_5KW};
+use gfm_firmware::{VaDesign, TABLE_I, TABLE_II_1KW, TABLE_II_5KW};
 use std::path::PathBuf;
 
 fn params_dir() -> PathBuf {

@@ -1,0 +1,129 @@
+//! The converter layer: `params/converters/*.toml` resolved into a
+//! validated `Params<f64>` (its fields generated from
+//! `gfm_firmware::params_schema!`) and the dc-link voltage.
+
+use super::layers::{read_layer, resolve_layers, Namer};
+use super::spec::{ConverterSpec, FfHz, VaName};
+use super::ScenarioError;
+use gfm_firmware::{Design, Feedforward, Params, VaDesign};
+use std::path::Path;
+
+/// Reads a converter file alone (with the files it is laid over): the
+/// controller parameters and the dc-link voltage \[V\], validated.
+pub fn load_converter(path: impl AsRef<Path>) -> Result<(Params<f64>, f64), ScenarioError> {
+    let path = path.as_ref();
+    let spec: ConverterSpec = read_layer(path)?;
+    let (conv, origin) = resolve_layers(spec, path, "file", 0)?;
+    let namer = Namer {
+        scenario: path,
+        section: "",
+        origin: &origin,
+    };
+    let params = converter_params(&conv, &namer)?;
+    let design = params.design().map_err(|e| namer.param_error(&e))?;
+    let v_dc_v = conv.v_dc_v.ok_or_else(|| namer.missing("v_dc_v"))?;
+    check_v_dc(v_dc_v, &design, &namer)?;
+    Ok((params, v_dc_v))
+}
+
+pub(super) fn check_v_dc(
+    v_dc_v: f64,
+    design: &Design<f64>,
+    namer: &Namer<'_>,
+) -> Result<(), ScenarioError> {
+    let (lo, hi) = (design.limits.v_dc_min_v, design.limits.v_dc_max_v);
+    if v_dc_v.is_finite() && v_dc_v >= lo && v_dc_v <= hi {
+        Ok(())
+    } else {
+        Err(namer.err(
+            "v_dc_v",
+            format!(
+                "{v_dc_v} V is outside the controller's dc-link window [{lo}, {hi}] V \
+                 (v_dc_min_pu, v_dc_max_pu times the peak phase base voltage): it would trip at once"
+            ),
+        ))
+    }
+}
+
+macro_rules! converter_params {
+    (() $({ $(#[$doc:meta])* $field:ident $toml:ident $kind:ident $param:tt })*) => {
+        /// The controller parameters of a resolved converter layer: every
+        /// field must be set somewhere in the layers.
+        pub(super) fn converter_params(
+            c: &ConverterSpec,
+            n: &Namer<'_>,
+        ) -> Result<Params<f64>, ScenarioError> {
+            Ok(Params {
+                $($field: spec_value(c.$toml, n, stringify!($toml))?,)*
+            })
+        }
+    };
+}
+
+gfm_firmware::params_schema!(converter_params);
+
+/// A value as a converter file gives it, and what [`Params`] holds.
+trait SpecValue: Copy {
+    type Value;
+    /// The value, or why it is refused.
+    fn value(self) -> Result<Self::Value, String>;
+}
+
+impl SpecValue for f64 {
+    type Value = f64;
+    fn value(self) -> Result<f64, String> {
+        Ok(self)
+    }
+}
+
+impl SpecValue for u32 {
+    type Value = u32;
+    fn value(self) -> Result<u32, String> {
+        Ok(self)
+    }
+}
+
+impl SpecValue for bool {
+    type Value = bool;
+    fn value(self) -> Result<bool, String> {
+        Ok(self)
+    }
+}
+
+impl SpecValue for FfHz {
+    type Value = Feedforward<f64>;
+    fn value(self) -> Result<Feedforward<f64>, String> {
+        feedforward(self)
+    }
+}
+
+impl SpecValue for VaName {
+    type Value = VaDesign;
+    fn value(self) -> Result<VaDesign, String> {
+        Ok(match self {
+            VaName::Conventional => VaDesign::Conventional,
+            VaName::Imc => VaDesign::Imc,
+        })
+    }
+}
+
+/// Field `name` of a converter layer, which must be set.
+fn spec_value<S: SpecValue>(
+    v: Option<S>,
+    n: &Namer<'_>,
+    name: &str,
+) -> Result<S::Value, ScenarioError> {
+    v.ok_or_else(|| n.missing(name))?
+        .value()
+        .map_err(|r| n.err(name, r))
+}
+
+/// The paper's single number: `0` off, `inf` unfiltered, else a low-pass
+/// (whose range `Params::check_feedforward` checks).
+pub(super) fn feedforward(f: FfHz) -> Result<Feedforward<f64>, String> {
+    if f.0 == f64::NEG_INFINITY {
+        Err("-inf Hz: must be 0 (off), a positive cut-off below f_s/2, or inf (unfiltered)".into())
+    } else {
+        Ok(Feedforward::from_f_ff_hz(f.0))
+    }
+}
