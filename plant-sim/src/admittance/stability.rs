@@ -87,6 +87,36 @@ pub struct Assessment {
     pub agree: bool,
 }
 
+impl Assessment {
+    /// One case of `plant-sim stability --json`, starting at `from_t_s`:
+    /// `{"from_t_s", "f_ff_hz", "tau_d_s", "states", "eigen": {"stable",
+    /// "max_abs_z", "f_hz", "growth_per_s", "damping", "unstable_modes"},
+    /// "eigen_f32": {...}, "modes", "nyquist", "agree"}`.
+    pub fn case_json(&self, from_t_s: f64) -> serde_json::Value {
+        let eig = |v: &EigenVerdict| {
+            serde_json::json!({
+                "stable": v.stable,
+                "max_abs_z": v.dominant.abs_z,
+                "f_hz": v.dominant.f_hz,
+                "growth_per_s": v.dominant.growth_per_s,
+                "damping": v.dominant.damping,
+                "unstable_modes": v.unstable_modes,
+            })
+        };
+        serde_json::json!({
+            "from_t_s": from_t_s,
+            "f_ff_hz": self.f_ff_hz,
+            "tau_d_s": self.tau_d_s,
+            "states": self.states,
+            "eigen": eig(&self.eigen),
+            "eigen_f32": eig(&self.eigen_f32),
+            "modes": self.modes,
+            "nyquist": self.nyquist,
+            "agree": self.agree,
+        })
+    }
+}
+
 fn f_ff_of(ff: Feedforward<f64>) -> Option<f64> {
     match ff {
         Feedforward::Unfiltered => None,

@@ -198,29 +198,7 @@ pub fn main(args: &StabilityArgs) -> ExitCode {
     if args.json {
         let cases: Vec<serde_json::Value> = results
             .iter()
-            .map(|(t0, a)| {
-                let eig = |v: &plant_sim::admittance::EigenVerdict| {
-                    json!({
-                        "stable": v.stable,
-                        "max_abs_z": v.dominant.abs_z,
-                        "f_hz": v.dominant.f_hz,
-                        "growth_per_s": v.dominant.growth_per_s,
-                        "damping": v.dominant.damping,
-                        "unstable_modes": v.unstable_modes,
-                    })
-                };
-                json!({
-                    "from_t_s": t0,
-                    "f_ff_hz": a.f_ff_hz,
-                    "tau_d_s": a.tau_d_s,
-                    "states": a.states,
-                    "eigen": eig(&a.eigen),
-                    "eigen_f32": eig(&a.eigen_f32),
-                    "modes": a.modes,
-                    "nyquist": a.nyquist,
-                    "agree": a.agree,
-                })
-            })
+            .map(|(t0, a)| a.case_json(*t0))
             .collect();
         let mut out = json!({
             "scenario": scenario.name,
