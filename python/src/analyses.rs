@@ -46,13 +46,22 @@ pub fn admittance<'py>(
     amplitude_pu: f64,
     multitone: bool,
     double: Option<bool>,
-) -> PyResult<(Bound<'py, PyBytes>, Bound<'py, PyBytes>, Bound<'py, PyBytes>)> {
+) -> PyResult<(
+    Bound<'py, PyBytes>,
+    Bound<'py, PyBytes>,
+    Bound<'py, PyBytes>,
+)> {
     let arg = |field: &str, reason: String| Raised::argument(field, reason).into_pyerr(py);
     let method = match method {
         "analytic" => Method::Analytic,
         "linearised" | "linearized" => Method::Linearised,
         "measured" => Method::Measured,
-        m => return Err(arg("method", format!("{m:?}: one of \"analytic\", \"linearised\", \"measured\""))),
+        m => {
+            return Err(arg(
+                "method",
+                format!("{m:?}: one of \"analytic\", \"linearised\", \"measured\""),
+            ))
+        }
     };
     let outer = match loops {
         "outer" => true,
@@ -74,10 +83,21 @@ pub fn admittance<'py>(
             .chunks_exact(8)
             .map(|c| f64::from_le_bytes(c.try_into().unwrap_or([0; 8])))
             .collect(),
-        None => log_space(1.0, if sampled { 2000f64.min(0.95 * f_nyq) } else { 2000.0 }, 100),
+        None => log_space(
+            1.0,
+            if sampled {
+                2000f64.min(0.95 * f_nyq)
+            } else {
+                2000.0
+            },
+            100,
+        ),
     };
     if let Some(f) = f_hz.iter().find(|f| !(f.is_finite() && **f > 0.0)) {
-        return Err(arg("f_hz", format!("{f} Hz: frequencies must be finite and positive")));
+        return Err(arg(
+            "f_hz",
+            format!("{f} Hz: frequencies must be finite and positive"),
+        ));
     }
     if let Some(f) = f_hz.iter().find(|f| sampled && **f >= f_nyq) {
         return Err(arg(
@@ -86,10 +106,16 @@ pub fn admittance<'py>(
         ));
     }
     if !(amplitude_pu.is_finite() && amplitude_pu > 0.0 && amplitude_pu <= 0.2) {
-        return Err(arg("amplitude_pu", format!("{amplitude_pu} pu: need 0 < a <= 0.2")));
+        return Err(arg(
+            "amplitude_pu",
+            format!("{amplitude_pu} pu: need 0 < a <= 0.2"),
+        ));
     }
     if let Some(f) = f_ff_hz.filter(|f| f.is_nan() || *f < 0.0) {
-        return Err(arg("f_ff_hz", format!("{f}: need 0 (off), a cut-off below f_s/2, or inf")));
+        return Err(arg(
+            "f_ff_hz",
+            format!("{f}: need 0 (off), a cut-off below f_s/2, or inf"),
+        ));
     }
     if let Some(tau) = tau_d_s.filter(|t| !(t.is_finite() && *t >= 0.0)) {
         return Err(arg("tau_d_s", format!("{tau} s: need a finite delay >= 0")));
@@ -100,8 +126,10 @@ pub fn admittance<'py>(
         without_capacitor: without_cg,
     };
     if let (true, Some(tau)) = (sampled, tau_d_s) {
-        setup.computation_delay_periods =
-            Some(LoopSetup::delay_periods_for(tau, ts).map_err(|e| errors::analysis(&scenario.file, &e).into_pyerr(py))?);
+        setup.computation_delay_periods = Some(
+            LoopSetup::delay_periods_for(tau, ts)
+                .map_err(|e| errors::analysis(&scenario.file, &e).into_pyerr(py))?,
+        );
     }
     let rows: Result<Rows, LoopError> = py.detach(|| match method {
         Method::Analytic => analytic(&scenario, &setup, outer, tau_d_s, &f_hz),
@@ -112,10 +140,16 @@ pub fn admittance<'py>(
             } else {
                 Linearised::new::<f32>(&scenario, &setup, &opts)
             }?;
-            Ok(sweep_at(&lin, lin.z_base_ohm, &f_hz).iter().map(|r| (r.f_hz, r.y_pu)).collect())
+            Ok(sweep_at(&lin, lin.z_base_ohm, &f_hz)
+                .iter()
+                .map(|r| (r.f_hz, r.y_pu))
+                .collect())
         }
         Method::Measured => {
-            let opts = MeasureOptions { amplitude_pu, ..MeasureOptions::default() };
+            let opts = MeasureOptions {
+                amplitude_pu,
+                ..MeasureOptions::default()
+            };
             if double.unwrap_or(false) {
                 measured::<f64>(&scenario, &setup, &opts, multitone, &f_hz)
             } else {
@@ -125,7 +159,9 @@ pub fn admittance<'py>(
     });
     let rows = rows.map_err(|e| errors::analysis(&scenario.file, &e).into_pyerr(py))?;
     let y = rows.iter().flat_map(|(_, y)| {
-        [y[(0, 0)], y[(0, 1)], y[(1, 0)], y[(1, 1)]].into_iter().flat_map(|v| [v.re, v.im])
+        [y[(0, 0)], y[(0, 1)], y[(1, 0)], y[(1, 1)]]
+            .into_iter()
+            .flat_map(|v| [v.re, v.im])
     });
     Ok((
         f64_bytes(py, rows.iter().map(|r| r.0)),
@@ -145,12 +181,20 @@ fn analytic(
     let tau_d = tau_d_s.unwrap_or_else(|| setup.tau_d_s(scenario));
     let d = &s.design;
     let model: Box<dyn Admittance> = if outer {
-        let op = OperatingPoint::solve(d, &s.grid, s.operating_point.p_r_pu, s.operating_point.q_r_pu)?;
+        let op = OperatingPoint::solve(
+            d,
+            &s.grid,
+            s.operating_point.p_r_pu,
+            s.operating_point.q_r_pu,
+        )?;
         Box::new(OuterLoops::new(d, &op, tau_d)?)
     } else {
         Box::new(InnerLoops::new(d, tau_d)?)
     };
-    Ok(sweep_at(model.as_ref(), d.bases.z_ohm, f_hz).iter().map(|r| (r.f_hz, r.y_pu)).collect())
+    Ok(sweep_at(model.as_ref(), d.bases.z_ohm, f_hz)
+        .iter()
+        .map(|r| (r.f_hz, r.y_pu))
+        .collect())
 }
 
 fn measured<T: Real>(
@@ -164,9 +208,14 @@ fn measured<T: Real>(
     let points = if multitone {
         m.multitone(f_hz)?
     } else {
-        m.sweep(f_hz, &|| ()).into_iter().collect::<Result<Vec<_>, _>>()?
+        m.sweep(f_hz, &|| ())
+            .into_iter()
+            .collect::<Result<Vec<_>, _>>()?
     };
-    Ok(points.iter().map(|p| (p.f_hz, to_pu(&p.y, m.z_base_ohm))).collect())
+    Ok(points
+        .iter()
+        .map(|p| (p.f_hz, to_pu(&p.y, m.z_base_ohm)))
+        .collect())
 }
 
 /// Leading modes in a case's `modes` (the CLI's `--modes` default).
@@ -185,7 +234,11 @@ pub fn stability(
     let scenario = load(py, &path, &set)?;
     let cases = match f_ff_hz {
         Some(f) if f.is_nan() || f < 0.0 => {
-            return Err(Raised::argument("f_ff_hz", format!("{f}: need 0 (off), a cut-off below f_s/2, or inf")).into_pyerr(py))
+            return Err(Raised::argument(
+                "f_ff_hz",
+                format!("{f}: need 0 (off), a cut-off below f_s/2, or inf"),
+            )
+            .into_pyerr(py))
         }
         Some(f) => vec![(0.0, Feedforward::from_f_ff_hz(f))],
         None => feedforward_cases(&scenario),
@@ -229,11 +282,17 @@ pub fn stability(
 
 /// `gfm_va.sweep`'s native half: the spec's name and the table's columns.
 #[pyfunction]
-pub fn sweep(py: Python<'_>, spec: PathBuf, jobs: Option<usize>) -> PyResult<(String, Vec<Column>)> {
-    let s = Spec::load(&spec).raise(py)?;
+pub fn sweep(
+    py: Python<'_>,
+    spec: PathBuf,
+    jobs: Option<usize>,
+) -> PyResult<(String, Vec<Column>)> {
+    let s = Spec::load(&spec).map_err(|e| Raised::from(e).file(&spec).into_pyerr(py))?;
     let cases = s.cases(None);
     let table = py.detach(|| {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(jobs.unwrap_or(0)).build();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(jobs.unwrap_or(0))
+            .build();
         match pool {
             Ok(pool) => Ok(pool.install(|| run_cases(&s, &cases, || ()))),
             Err(e) => Err(e.to_string()),
@@ -255,22 +314,35 @@ pub fn sweep(py: Python<'_>, spec: PathBuf, jobs: Option<usize>) -> PyResult<(St
             }
             Kind::Int if !has_null => {
                 let bytes: Vec<u8> = cells
-                    .flat_map(|c| match c {
-                        Cell::Int(i) => *i,
-                        _ => 0,
-                    }.to_le_bytes())
+                    .flat_map(|c| {
+                        match c {
+                            Cell::Int(i) => *i,
+                            _ => 0,
+                        }
+                        .to_le_bytes()
+                    })
                     .collect();
-                (name.clone(), "i64", PyBytes::new(py, &bytes).into_any().unbind())
+                (
+                    name.clone(),
+                    "i64",
+                    PyBytes::new(py, &bytes).into_any().unbind(),
+                )
             }
             Kind::Bool if !has_null => {
                 let bs: Vec<bool> = cells.map(|c| *c == Cell::Bool(true)).collect();
-                (name.clone(), "bool", bs.into_pyobject(py)?.into_any().unbind())
+                (
+                    name.clone(),
+                    "bool",
+                    bs.into_pyobject(py)?.into_any().unbind(),
+                )
             }
             _ => {
-                let objs: Vec<Py<PyAny>> = cells
-                    .map(|c| cell(py, c))
-                    .collect::<PyResult<_>>()?;
-                (name.clone(), "object", objs.into_pyobject(py)?.into_any().unbind())
+                let objs: Vec<Py<PyAny>> = cells.map(|c| cell(py, c)).collect::<PyResult<_>>()?;
+                (
+                    name.clone(),
+                    "object",
+                    objs.into_pyobject(py)?.into_any().unbind(),
+                )
             }
         };
         columns.push(column);

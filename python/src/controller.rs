@@ -59,7 +59,12 @@ impl TickOutput {
     }
 }
 
-fn build(py: Python<'_>, params: &Params<f64>, v_dc_v: f64, file: &std::path::Path) -> PyResult<Controller> {
+fn build(
+    py: Python<'_>,
+    params: &Params<f64>,
+    v_dc_v: f64,
+    file: &std::path::Path,
+) -> PyResult<Controller> {
     let inner = gfm_firmware::Controller::new(&Params::<f32>::from_f64(params))
         .map_err(|e| Raised::param(Some(file), &e).into_pyerr(py))?;
     Ok(Controller {
@@ -78,7 +83,9 @@ fn triple(name: &str, v: [f64; 3]) -> PyResult<[f32; 3]> {
     if v.len() == 3 {
         Ok(v.map(|x| x as f32))
     } else {
-        Err(pyo3::exceptions::PyValueError::new_err(format!("{name}: three phases")))
+        Err(pyo3::exceptions::PyValueError::new_err(format!(
+            "{name}: three phases"
+        )))
     }
 }
 
@@ -97,9 +104,16 @@ impl Controller {
     fn from_scenario(
         py: Python<'_>,
         path: PathBuf,
-        set: Option<Vec<(String, Bound<'_, PyAny>)>>,
+        set: Option<Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
-        let sets = crate::overrides::from_python(py, set.as_deref().unwrap_or(&[]))?;
+        let pairs: Vec<(String, Bound<'_, PyAny>)> = match &set {
+            Some(d) => d
+                .iter()
+                .map(|(k, v)| Ok((k.str()?.to_string(), v)))
+                .collect::<PyResult<_>>()?,
+            None => Vec::new(),
+        };
+        let sets = crate::overrides::from_python(py, &pairs)?;
         let s = Scenario::load_with(&path, &sets).raise(py)?;
         build(py, &s.converter, s.v_dc_v, &path)
     }
@@ -212,6 +226,10 @@ impl Controller {
     }
 
     fn __repr__(&self) -> String {
-        format!("Controller({:?}, supervisor={:?})", self.file, self.supervisor())
+        format!(
+            "Controller({:?}, supervisor={:?})",
+            self.file,
+            self.supervisor()
+        )
     }
 }

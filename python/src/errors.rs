@@ -41,7 +41,7 @@ impl Raised {
         }
     }
 
-    fn file(mut self, file: &Path) -> Self {
+    pub fn file(mut self, file: &Path) -> Self {
         self.file = Some(file.display().to_string());
         self
     }

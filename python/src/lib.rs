@@ -2,17 +2,17 @@
 //! package (`python/gfm_va/__init__.py` wraps it into numpy arrays and
 //! result objects).
 //!
-//! - [`run`]: a scenario in the time domain, the `plant-sim run` engine
+//! - `run`: a scenario in the time domain, the `plant-sim run` engine
 //!   (`plant_sim::engine`, `engine::summary`);
-//! - [`admittance`]: the converter's dq admittance by the three methods of
+//! - `admittance`: the converter's dq admittance by the three methods of
 //!   `plant_sim::admittance`;
-//! - [`stability`]: `plant_sim::admittance::stability::assess` per
+//! - `stability`: `plant_sim::admittance::stability::assess` per
 //!   feedforward in force;
-//! - [`sweep`]: `plant_sim::sweep::run_cases` over a spec;
+//! - `sweep`: `plant_sim::sweep::run_cases` over a spec;
 //! - `Controller` (module `controller`): `gfm_firmware::Controller<f32>`.
 //!
 //! Every computation runs with the GIL released (`Python::detach`), so
-//! Python threads run cases in parallel. Errors go through [`errors`], the
+//! Python threads run cases in parallel. Errors go through `errors`, the
 //! one mapping to the Python exceptions.
 
 mod analyses;
@@ -100,11 +100,15 @@ fn run(
         scenario = scenario.with_duration(d).raise(py)?;
     }
     if decimate == 0 {
-        return Err(Raised::argument("decimate", "must be at least 1 (1 = every period)").into_pyerr(py));
+        return Err(
+            Raised::argument("decimate", "must be at least 1 (1 = every period)").into_pyerr(py),
+        );
     }
     let rows = scenario.ticks() / decimate + 1;
     let need = rows.saturating_mul(ROW_BYTES);
-    if plant_sim::resources::available_memory_bytes().is_some_and(|have| need as f64 > 0.8 * have as f64) {
+    if plant_sim::resources::available_memory_bytes()
+        .is_some_and(|have| need as f64 > 0.8 * have as f64)
+    {
         let reason = format!(
             "{rows} rows of columns need about {:.2} GiB, more than the memory available: \
              keep fewer with decimate=N, or shorten the run",
@@ -128,7 +132,13 @@ fn run(
     let mut columns: Vec<Column> = CSV_COLUMNS
         .iter()
         .zip(r.numbers)
-        .map(|(name, xs)| ((*name).to_owned(), "f64", f64_bytes(py, xs).into_any().unbind()))
+        .map(|(name, xs)| {
+            (
+                (*name).to_owned(),
+                "f64",
+                f64_bytes(py, xs).into_any().unbind(),
+            )
+        })
         .collect();
     let status = r.status.into_pyobject(py)?.into_any().unbind();
     columns.push(("status".to_owned(), "object", status));

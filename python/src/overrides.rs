@@ -32,7 +32,12 @@ fn value(key: &str, v: &Bound<'_, PyAny>) -> PyResult<Value> {
         Ok(Value::String(v.extract()?))
     } else if v.is_instance_of::<PyList>() || v.is_instance_of::<PyTuple>() {
         let items: Vec<Bound<'_, PyAny>> = v.try_iter()?.collect::<PyResult<_>>()?;
-        Ok(Value::Array(items.iter().map(|x| value(key, x)).collect::<PyResult<_>>()?))
+        Ok(Value::Array(
+            items
+                .iter()
+                .map(|x| value(key, x))
+                .collect::<PyResult<_>>()?,
+        ))
     } else if let Ok(i) = v.call_method0("__index__").and_then(|i| i.extract::<i64>()) {
         // numpy integers
         Ok(Value::Integer(i))

@@ -196,10 +196,8 @@ pub fn main(args: &StabilityArgs) -> ExitCode {
     };
 
     if args.json {
-        let cases: Vec<serde_json::Value> = results
-            .iter()
-            .map(|(t0, a)| a.case_json(*t0))
-            .collect();
+        let cases: Vec<serde_json::Value> =
+            results.iter().map(|(t0, a)| a.case_json(*t0)).collect();
         let mut out = json!({
             "scenario": scenario.name,
             "file": scenario.file.display().to_string(),

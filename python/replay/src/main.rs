@@ -34,7 +34,12 @@ fn hex(x: f32) -> String {
 }
 
 fn line(c: &mut Controller<f32>, words: &[&str]) -> Result<Option<String>, String> {
-    let num = |i: usize| words.get(i).ok_or("missing argument".to_owned()).and_then(|w| bits(w));
+    let num = |i: usize| {
+        words
+            .get(i)
+            .ok_or("missing argument".to_owned())
+            .and_then(|w| bits(w))
+    };
     let set = |r: Result<(), gfm_firmware::ParamError>| match r {
         Ok(()) => "ok".to_owned(),
         Err(e) => format!("err {}", e.param.name()),
