@@ -1,7 +1,7 @@
 //! The frequency-domain analyses and the sweep, for `gfm_va.admittance`,
 //! `gfm_va.stability` and `gfm_va.sweep`.
 
-use crate::errors::{self, Raise, Raised};
+use crate::errors::{self, Raised};
 use crate::{f64_bytes, load, Column};
 use gfm_firmware::{Feedforward, Real};
 use nalgebra::Matrix2;
@@ -29,28 +29,44 @@ enum Method {
 
 type Rows = Vec<(f64, Matrix2<Complex64>)>;
 
+/// The options of `gfm_va.admittance` after `method` and `f_hz` (the CLI's
+/// options of the same names), as the dict the Python side passes.
+#[derive(FromPyObject)]
+#[pyo3(from_item_all)]
+pub struct AdmittanceOptions {
+    loops: String,
+    tau_d_s: Option<f64>,
+    f_ff_hz: Option<f64>,
+    without_cg: bool,
+    amplitude_pu: f64,
+    multitone: bool,
+    f64: Option<bool>,
+}
+
 /// `gfm_va.admittance`'s native half: `(f_hz, Y, lambda_min)` as bytes
 /// (`Y` row-major complex128, four entries per frequency).
 #[pyfunction]
-#[allow(clippy::too_many_arguments)]
 pub fn admittance<'py>(
     py: Python<'py>,
     path: PathBuf,
     method: &str,
     f_hz: Option<Vec<u8>>,
     set: Vec<(String, Bound<'py, PyAny>)>,
-    loops: &str,
-    tau_d_s: Option<f64>,
-    f_ff_hz: Option<f64>,
-    without_cg: bool,
-    amplitude_pu: f64,
-    multitone: bool,
-    double: Option<bool>,
+    options: AdmittanceOptions,
 ) -> PyResult<(
     Bound<'py, PyBytes>,
     Bound<'py, PyBytes>,
     Bound<'py, PyBytes>,
 )> {
+    let AdmittanceOptions {
+        loops,
+        tau_d_s,
+        f_ff_hz,
+        without_cg,
+        amplitude_pu,
+        multitone,
+        f64: double,
+    } = options;
     let arg = |field: &str, reason: String| Raised::argument(field, reason).into_pyerr(py);
     let method = match method {
         "analytic" => Method::Analytic,
@@ -63,7 +79,7 @@ pub fn admittance<'py>(
             ))
         }
     };
-    let outer = match loops {
+    let outer = match loops.as_str() {
         "outer" => true,
         "inner" => false,
         l => return Err(arg("loops", format!("{l:?}: \"outer\" or \"inner\""))),

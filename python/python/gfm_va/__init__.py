@@ -132,9 +132,10 @@ def admittance(path, method: str = "linearised", f_hz: Optional[Sequence[float]]
     ``.lambda_min``).
     """
     f = None if f_hz is None else np.ascontiguousarray(f_hz, dtype=np.float64).ravel()
+    options = dict(loops=loops, tau_d_s=tau_d_s, f_ff_hz=f_ff_hz, without_cg=without_cg,
+                   amplitude_pu=amplitude_pu, multitone=multitone, f64=f64)
     fb, yb, lb = _native.admittance(
-        path, method, None if f is None else f.tobytes(), _set_list(set), loops,
-        tau_d_s, f_ff_hz, without_cg, amplitude_pu, multitone, f64)
+        path, method, None if f is None else f.tobytes(), _set_list(set), options)
     f_out = np.frombuffer(fb, dtype="<f8").copy()
     y = np.frombuffer(yb, dtype="<c16").copy().reshape(len(f_out), 2, 2)
     return AdmittanceResult(f_out, y, np.frombuffer(lb, dtype="<f8").copy())
