@@ -38,7 +38,8 @@
 
 use super::{sweep_at, Admittance, SweepRow};
 use crate::analysis::mat2;
-use crate::plant::GridParams;
+use crate::plant::network::y_grid_dq;
+use crate::plant::{GridParams, Topology};
 use gfm_firmware::{Design, FirstOrder, Section, VaContinuous};
 use nalgebra::{Matrix2, Vector2};
 use num_complex::Complex64;
@@ -275,22 +276,19 @@ pub fn y_inner(design: &Design<f64>, tau_d_s: f64, s: Complex64) -> Matrix2<Comp
     }
 }
 
-/// Grid admittance seen from the PCC \[S\], `i_g = Y_g v` (current into the
-/// grid: the shunt `C_g` plus the `R_g`-`L_g` branch to the source, source
-/// voltage held), in the dq frame at the grid frequency `omega_1 = 2 pi f_hz`:
+/// Grid admittance seen from the PCC \[S\] of the L filter, `i_g = Y_g v`
+/// (current into the grid: the shunt `C_g` plus the `R_g`-`L_g` branch to
+/// the source, source voltage held), in the dq frame at the grid frequency
+/// `omega_1 = 2 pi f_hz`:
 ///
 /// ```text
 /// Y_g(s) = (s + j omega_1) C_g + 1 / ((s + j omega_1) L_g + R_g)
 /// ```
+///
+/// [`y_grid_dq`] for any topology (seen from the node the controller
+/// measures).
 pub fn y_grid(grid: &GridParams, s: Complex64) -> Matrix2<Complex64> {
-    let w1 = 2.0 * std::f64::consts::PI * grid.f_hz;
-    dq(
-        |s| {
-            let sw = s + J * w1;
-            sw * grid.c_g_f + (sw * grid.l_g_h + grid.r_g_ohm).inv()
-        },
-        s,
-    )
+    y_grid_dq(&Topology::L, grid, s)
 }
 
 impl Admittance for GridParams {
@@ -416,7 +414,10 @@ impl OperatingPoint {
     /// => v0 = (Y_va E V_base + v_s/Z_g) / (Y_va + 1/Z_g + j omega_1 C_g)
     /// ```
     ///
-    /// and Newton's method on `S(E, phi) = v0 conj(i0) = P_r + j Q_r` (analytic
+    /// for the L filter (`v0` the PCC voltage); with another topology `Z_g`
+    /// and `j omega_1 C_g` are its series branch and shunt seen from the
+    /// node the controller measures ([`solve_network`](Self::solve_network),
+    /// [`Topology::closure`]); and Newton's method on `S(E, phi) = v0 conj(i0) = P_r + j Q_r` (analytic
     /// Jacobian, steps limited) from `E = E_0`, `phi = 0` finds the
     /// high-voltage (stable) solution. The frame frequency is the grid's
     /// (`omega_1 = 2 pi grid.f_hz`).
@@ -432,6 +433,18 @@ impl OperatingPoint {
     /// ```
     pub fn solve(
         design: &Design<f64>,
+        grid: &GridParams,
+        p_r_pu: f64,
+        q_r_pu: f64,
+    ) -> Result<Self, AnalyticError> {
+        Self::solve_network(design, &Topology::L, grid, p_r_pu, q_r_pu)
+    }
+
+    /// [`solve`](Self::solve) with `topology` after the converter-side
+    /// inductor; `v_v` is then the voltage the controller measures.
+    pub fn solve_network(
+        design: &Design<f64>,
+        topology: &Topology,
         grid: &GridParams,
         p_r_pu: f64,
         q_r_pu: f64,
@@ -453,8 +466,8 @@ impl OperatingPoint {
         let b = &design.bases;
         let w1 = 2.0 * std::f64::consts::PI * grid.f_hz;
         let y_va = VaContinuous::new(design).eval(Complex64::new(0.0, 0.0));
-        let y_g = Complex64::new(grid.r_g_ohm, w1 * grid.l_g_h).inv();
-        let den = y_va + y_g + J * (w1 * grid.c_g_f);
+        let (y_g, y_sh) = topology.closure(grid, w1);
+        let den = y_va + y_g + y_sh;
         let v_s_mag = grid.v_ll_rms_v * PEAK_PER_LL_RMS;
         let s_base = b.v_peak_v * b.i_peak_a;
         let target = Complex64::new(p_r_pu, q_r_pu);

@@ -70,7 +70,7 @@
 use super::closed_loop::{LoopError, LoopSetup};
 use super::{Admittance, OperatingPoint};
 use crate::engine::Engine;
-use crate::plant::{ContinuousModel, NetworkState, IDX_I_F, IDX_V, N_STATES};
+use crate::plant::{ContinuousModel, GridParams, NetworkState, Topology, IDX_V, N_STATES};
 use crate::scenario::Scenario;
 use gfm_firmware::state_vector::{Quantity, StateVector, Visitor};
 use gfm_firmware::{
@@ -381,6 +381,8 @@ pub struct Linearised {
     /// current in the grid frame.
     pub operating_point: OperatingPoint,
     model: ContinuousModel,
+    /// The network's topology (names its states).
+    topology: Topology,
     /// `D_s` restricted to the PCC voltage (2x2, alpha = beta).
     d_v: f64,
 }
@@ -621,8 +623,9 @@ impl Linearised {
             } else {
                 1e-6
             });
-        let op = OperatingPoint::solve(
+        let op = OperatingPoint::solve_network(
             &design,
+            &s.topology,
             &s.grid,
             s.operating_point.p_r_pu,
             s.operating_point.q_r_pu,
@@ -638,7 +641,7 @@ impl Linearised {
             base,
             delta_0: -v_src.arg(),
         };
-        let mut x = initial_guess(&map, &design, &op, delayed, s.grid.c_g_f);
+        let mut x = initial_guess(&map, &design, &op, delayed, &s.topology, &s.grid);
 
         // Newton on the kept states.
         let v_scale = eps * design.bases.v_peak_v;
@@ -725,6 +728,7 @@ impl Linearised {
                     newton_iterations: iterations,
                     operating_point,
                     model,
+                    topology: s.topology,
                     d_v: model.d_s[(IDX_V, 0)],
                 });
             }
@@ -757,7 +761,16 @@ impl Linearised {
     /// Names of the kept states, in the order of [`Linearised::a`].
     pub fn state_names(&self) -> Vec<&'static str> {
         let names = full_state_names();
-        self.kept.iter().map(|&i| names[i].as_str()).collect()
+        let network = self.topology.dq_state_names();
+        self.kept
+            .iter()
+            .map(|&i| {
+                i.checked_sub(NET)
+                    .and_then(|k| network.get(k))
+                    .copied()
+                    .unwrap_or(names[i].as_str())
+            })
+            .collect()
     }
 
     /// Eigenvalues of `A`.
@@ -886,18 +899,19 @@ fn initial_guess<T: Real>(
     d: &Design<f64>,
     op: &OperatingPoint,
     delayed: bool,
-    c_g_f: f64,
+    topology: &Topology,
+    grid: &GridParams,
 ) -> Full {
     let mut x = [0.0; N_FULL];
     let (t, w1) = (d.ts_s, op.omega_1_rad_s);
     let j = Complex64::new(0.0, 1.0);
     let (v0, i0) = (op.v_v, op.i_a);
-    set_pair(&mut x, NET + IDX_I_F, i0);
-    if c_g_f > 0.0 {
-        set_pair(&mut x, NET + IDX_V, v0);
-        set_pair(&mut x, NET + 4, i0 - j * (w1 * c_g_f) * v0);
-    } else {
-        set_pair(&mut x, NET + 4, i0);
+    for (k, z) in topology
+        .steady_state_pairs(grid, v0, i0, w1)
+        .into_iter()
+        .enumerate()
+    {
+        set_pair(&mut x, NET + 2 * k, z);
     }
     // The held value whose zero-order-hold fundamental is e0, in the frame
     // at the start of its period; queued (next period) and held (last).

@@ -6,8 +6,8 @@
 //!    that runs.
 //! 2. **Generalized Nyquist** (eq. Lm), the paper's frequency-domain
 //!    criterion: `L_m = det(I + Y_g^-1 Y_c) - 1` with `Y_g` the grid
-//!    admittance at the PCC ([`y_grid`]: `C_g` in parallel with the
-//!    `R_g`-`L_g` branch) and `Y_c` the **analytic** `Y_outer` (continuous,
+//!    admittance seen from the node the controller measures ([`y_grid_dq`];
+//!    for the L filter `C_g` in parallel with the `R_g`-`L_g` branch) and `Y_c` the **analytic** `Y_outer` (continuous,
 //!    with the pure delay `tau_d`), on an adaptively refined sweep from
 //!    0.01 Hz to 100 kHz. The analytic model is used because the criterion
 //!    needs `Y_c(j w)` on the whole imaginary axis, and the sampled-data
@@ -24,13 +24,14 @@
 
 use super::closed_loop::{LoopError, LoopSetup};
 use super::linearised::{EigenVerdict, LinearisationOptions, Linearised, Mode};
-use super::{y_grid, OperatingPoint, OuterLoops};
+use super::{OperatingPoint, OuterLoops};
 use crate::analysis::nyquist::{
     determinant_nyquist_adaptive, AdaptiveOptions, NyquistDeterminant, NyquistVerdict,
     NyquistWarning,
 };
 use crate::engine::summary::{Summary, SummaryBuilder};
 use crate::engine::Engine;
+use crate::plant::network::y_grid_dq;
 use crate::scenario::{Action, Scenario};
 use gfm_firmware::Feedforward;
 use serde::Serialize;
@@ -136,8 +137,9 @@ pub fn assess(
     let lin32 = Linearised::new::<f32>(scenario, setup, &opts)?;
     let s = setup.apply(scenario)?;
     let tau_d_s = setup.tau_d_s(scenario);
-    let op = OperatingPoint::solve(
+    let op = OperatingPoint::solve_network(
         &s.design,
+        &s.topology,
         &s.grid,
         s.operating_point.p_r_pu,
         s.operating_point.q_r_pu,
@@ -152,7 +154,7 @@ pub fn assess(
     let curve = determinant_nyquist_adaptive(
         |f| {
             let sj = super::s_of_hz(f);
-            (y_grid(&grid, sj), outer.y(sj))
+            (y_grid_dq(&s.topology, &grid, sj), outer.y(sj))
         },
         NYQUIST_F_MIN_HZ,
         NYQUIST_F_MAX_HZ,

@@ -327,8 +327,9 @@ fn analytic(
     let model: Box<dyn Admittance> = match args.loops {
         Loops::Inner => Box::new(InnerLoops::new(d, tau_d)?),
         Loops::Outer => {
-            let op = OperatingPoint::solve(
+            let op = OperatingPoint::solve_network(
                 d,
+                &s.topology,
                 &s.grid,
                 s.operating_point.p_r_pu,
                 s.operating_point.q_r_pu,

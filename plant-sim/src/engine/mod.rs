@@ -330,17 +330,19 @@ impl<T: Real> Engine<T> {
         let ctrl_err = |error| EngineError::Controller { t_s: 0.0, error };
         let design = &scenario.design;
         let ts_s = design.ts_s;
-        let mut plant = Plant::new(scenario.filter(), scenario.grid, ts_s).map_err(plant_err)?;
+        let mut plant =
+            Plant::with_topology(scenario.filter(), scenario.topology, scenario.grid, ts_s)
+                .map_err(plant_err)?;
         plant
             .set_sensor_model(scenario.sensors)
             .map_err(plant_err)?;
 
-        // Converter voltage = open-circuit PCC voltage: zero converter current.
-        let g = scenario.grid;
-        let omega = TAU * g.f_hz;
-        let z_g = Complex::new(g.r_g_ohm, omega * g.l_g_h);
-        let y_c = Complex::new(0.0, omega * g.c_g_f);
-        let e0 = plant.source_phasor_ab() / (Complex::new(1.0, 0.0) + z_g * y_c);
+        // Converter voltage = open-circuit voltage: zero converter current.
+        let omega = TAU * scenario.grid.f_hz;
+        let e0 =
+            scenario
+                .topology
+                .open_circuit_voltage(&scenario.grid, plant.source_phasor_ab(), omega);
         plant.set_steady_state(e0).map_err(plant_err)?;
         let e_next_abc_v = inv_clarke(e0);
 

@@ -4,7 +4,7 @@
 use super::converter::feedforward;
 use super::spec::{EventSpec, ImpedanceSpec};
 use super::{check_references, plausible, resolve_impedance, ScenarioError};
-use crate::plant::{continuous_model, FilterParams, GridParams};
+use crate::plant::{FilterParams, GridParams, Network, Topology};
 use gfm_firmware::{Design, Feedforward, Params};
 use std::fmt;
 use std::path::Path;
@@ -140,6 +140,7 @@ pub(super) struct EventContext<'a> {
     pub(super) design: &'a Design<f64>,
     pub(super) grid: &'a GridParams,
     pub(super) filter: FilterParams,
+    pub(super) topology: Topology,
 }
 
 pub(super) fn resolve_event(
@@ -298,7 +299,7 @@ pub(super) fn resolve_event(
             c_g_f: c,
             ..*cx.grid
         };
-        if let Err(e) = continuous_model(&cx.filter, &grid) {
+        if let Err(e) = Network::new(cx.filter, cx.topology, &grid) {
             let msg = e.to_string();
             let name = [
                 ("l_g_h", "scr"),

@@ -45,7 +45,7 @@ pub use error::{ScenarioError, ScenarioErrorKind};
 pub use events::{Action, Event};
 pub use overrides::{Override, OverrideError};
 
-use crate::plant::{FilterParams, GridParams, SensorModel};
+use crate::plant::{FilterParams, GridParams, SensorModel, Topology};
 use converter::{check_v_dc, converter_params};
 use events::{resolve_event, EventContext};
 use gfm_firmware::{Controller, Design, Feedforward, Params};
@@ -81,6 +81,8 @@ pub struct Scenario {
     pub v_dc_v: f64,
     /// Grid at `t = 0`.
     pub grid: GridParams,
+    /// What follows the converter-side filter inductor (L or LCL filter).
+    pub topology: Topology,
     /// Run length \[s\].
     pub duration_s: f64,
     /// Control periods between sampling and the period the result is
@@ -267,6 +269,14 @@ fn resolve(
     }
 
     let sensors = sensor_model(path, spec.sensors.unwrap_or_default())?;
+    let topology = spec.network;
+    if let Err(e) = topology.validate(grid.c_g_f) {
+        let field = match e {
+            crate::plant::PlantError::NotInTopology { name: "c_g_f", .. } => "grid.c_g_f",
+            _ => "network",
+        };
+        return Err(ScenarioError::invalid(path, field, e.to_string()));
+    }
 
     // Events.
     let mut events = Vec::with_capacity(spec.events.len());
@@ -285,6 +295,7 @@ fn resolve(
                     l_f_h: design.l_f_h,
                     r_f_ohm: design.r_f_ohm,
                 },
+                topology,
             },
             &mut z_g,
             &mut f_grid,
@@ -303,6 +314,7 @@ fn resolve(
         design,
         v_dc_v,
         grid,
+        topology,
         duration_s: run.duration_s,
         computation_delay_periods: run.computation_delay_periods,
         operating_point: OperatingPoint {

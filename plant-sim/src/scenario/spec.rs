@@ -6,6 +6,8 @@
 
 use serde::de::{self, Deserializer, MapAccess, Visitor};
 use serde::Deserialize;
+
+use crate::plant::Topology;
 use std::fmt;
 
 /// `f_ff_hz` as written: a number (`0` = no feedforward), or `inf`
@@ -291,6 +293,10 @@ pub struct ScenarioSpec {
     pub description: Option<String>,
     pub converter: FileOrTable<ConverterSpec>,
     pub grid: FileOrTable<GridSpec>,
+    /// The network between the converter-side inductor and the grid
+    /// (`[network]`, `topology = "l"` (default) or `"lcl"` with its fields).
+    #[serde(default)]
+    pub network: Topology,
     pub run: RunSpec,
     pub operating_point: OperatingPointSpec,
     pub analysis: AnalysisSpec,

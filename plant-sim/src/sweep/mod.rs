@@ -491,8 +491,9 @@ fn analyse_case(
     out[3] = Cell::Float(eigen.dominant.growth_per_s);
     if spec.passivity {
         let s = setup.apply(&scenario).map_err(|e| e.to_string())?;
-        let op = OperatingPoint::solve(
+        let op = OperatingPoint::solve_network(
             &s.design,
+            &s.topology,
             &s.grid,
             s.operating_point.p_r_pu,
             s.operating_point.q_r_pu,
