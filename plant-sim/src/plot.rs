@@ -21,18 +21,62 @@ use std::sync::Once;
 
 /// Why a figure could not be drawn.
 #[derive(Debug, Clone, PartialEq)]
-pub struct PlotError(pub String);
+pub enum PlotError {
+    /// The drawing backend failed (plotters' error, as it describes
+    /// itself: its type depends on the backend).
+    Backend(String),
+    /// Drawing into `path` failed.
+    File {
+        /// The image file.
+        path: std::path::PathBuf,
+        /// Why.
+        source: Box<PlotError>,
+    },
+}
 
-impl fmt::Display for PlotError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "plot: {}", self.0)
+impl PlotError {
+    /// A backend error.
+    pub(crate) fn backend<E: fmt::Debug>(e: E) -> Self {
+        Self::Backend(format!("{e:?}"))
+    }
+
+    /// This error, as met drawing into `path`.
+    pub(crate) fn at(self, path: &std::path::Path) -> Self {
+        Self::File {
+            path: path.to_owned(),
+            source: Box::new(self),
+        }
+    }
+
+    fn body(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Backend(m) => f.write_str(m),
+            Self::File { path, source } => {
+                write!(f, "{}: ", path.display())?;
+                source.body(f)
+            }
+        }
     }
 }
 
-impl std::error::Error for PlotError {}
+impl fmt::Display for PlotError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("plot: ")?;
+        self.body(f)
+    }
+}
+
+impl std::error::Error for PlotError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Backend(_) => None,
+            Self::File { source, .. } => Some(source.as_ref()),
+        }
+    }
+}
 
 fn err<E: fmt::Debug>(e: E) -> PlotError {
-    PlotError(format!("{e:?}"))
+    PlotError::backend(e)
 }
 
 /// The family name the embedded font is registered under.

@@ -9,7 +9,7 @@
 //! are the paper's figure definitions (which scenario, which `f_ff`,
 //! frequency ranges).
 
-use super::FigureError;
+use super::{FigureError, LoopStage};
 use crate::admittance::linearised::Linearised;
 use crate::admittance::{
     s_of_hz, sweep_at, to_pu, EigenVerdict, InnerLoops, LoopError, LoopSetup, MeasureOptions,
@@ -122,9 +122,11 @@ impl Case {
 
     /// `scenario` with `setup`.
     pub fn from_scenario(scenario: Scenario, setup: LoopSetup) -> Result<Self, FigureError> {
-        let closed = setup
-            .apply(&scenario)
-            .map_err(|e| FigureError::new(format!("{}: {e}", scenario.name)))?;
+        let closed = setup.apply(&scenario).map_err(|source| FigureError::Loop {
+            case: scenario.name.clone(),
+            stage: LoopStage::Setup,
+            source,
+        })?;
         Ok(Self {
             scenario,
             setup,
@@ -143,13 +145,13 @@ impl Case {
     ) -> Result<Self, FigureError> {
         let mut s = load_scenario(inputs, name)?;
         let path = inputs.params_dir.join("converters").join(converter_file);
-        let (mut params, v_dc_v) =
-            load_converter(&path).map_err(|e| FigureError::new(e.to_string()))?;
+        let (mut params, v_dc_v) = load_converter(&path)?;
         params.va = s.converter.va;
         params.feedforward = s.converter.feedforward;
-        s.design = params
-            .design()
-            .map_err(|e| FigureError::new(format!("{}: {e}", path.display())))?;
+        s.design = params.design().map_err(|source| FigureError::Param {
+            file: path.clone(),
+            source,
+        })?;
         s.converter = params;
         s.v_dc_v = v_dc_v;
         s.name = format!("{name} with {converter_file}");
@@ -194,8 +196,12 @@ impl Case {
     /// The analytic operating point (`P_r`, `Q_r` of the scenario on its grid).
     pub fn operating_point(&self) -> Result<OperatingPoint, FigureError> {
         let op = &self.closed.operating_point;
-        OperatingPoint::solve(&self.design(), &self.grid(), op.p_r_pu, op.q_r_pu)
-            .map_err(|e| FigureError::new(format!("{}: operating point: {e}", self.scenario.name)))
+        OperatingPoint::solve(&self.design(), &self.grid(), op.p_r_pu, op.q_r_pu).map_err(
+            |source| FigureError::OperatingPoint {
+                case: self.scenario.name.clone(),
+                source,
+            },
+        )
     }
 
     /// Analytic `Y_inner` (eq. y) with the delay `tau_d_s`, per unit, at `f_hz`.
@@ -205,7 +211,7 @@ impl Case {
         tau_d_s: f64,
         f_hz: &[f64],
     ) -> Result<Vec<SweepRow>, FigureError> {
-        let m = InnerLoops::new(design, tau_d_s).map_err(|e| FigureError::new(e.to_string()))?;
+        let m = InnerLoops::new(design, tau_d_s)?;
         Ok(sweep_at(&m, self.z_base_ohm(), f_hz))
     }
 
@@ -218,12 +224,13 @@ impl Case {
         f_hz: &[f64],
     ) -> Result<Vec<SweepRow>, FigureError> {
         let op = &self.closed.operating_point;
-        let point =
-            OperatingPoint::solve(design, &self.grid(), op.p_r_pu, op.q_r_pu).map_err(|e| {
-                FigureError::new(format!("{}: operating point: {e}", self.scenario.name))
-            })?;
-        let m = OuterLoops::new(design, &point, tau_d_s)
-            .map_err(|e| FigureError::new(e.to_string()))?;
+        let point = OperatingPoint::solve(design, &self.grid(), op.p_r_pu, op.q_r_pu).map_err(
+            |source| FigureError::OperatingPoint {
+                case: self.scenario.name.clone(),
+                source,
+            },
+        )?;
+        let m = OuterLoops::new(design, &point, tau_d_s)?;
         Ok(sweep_at(&m, self.z_base_ohm(), f_hz))
     }
 
@@ -271,8 +278,11 @@ impl Case {
     /// The injection-measured admittance ([`Measurement`], `f32`
     /// controller), per unit.
     pub fn measured(&self, f_hz: &[f64]) -> Result<Vec<SweepRow>, FigureError> {
-        let what =
-            |e: LoopError| FigureError::new(format!("{}: measurement: {e}", self.scenario.name));
+        let what = |source: LoopError| FigureError::Loop {
+            case: self.scenario.name.clone(),
+            stage: LoopStage::Measurement,
+            source,
+        };
         let m = Measurement::<f32>::new(&self.scenario, &self.setup, &MeasureOptions::default())
             .map_err(what)?;
         m.sweep(f_hz, &|| {})
@@ -307,8 +317,13 @@ impl Case {
     }
 
     fn linearisation(&self) -> Result<Linearised, FigureError> {
-        Linearised::new::<f64>(&self.scenario, &self.setup, &Default::default())
-            .map_err(|e| FigureError::new(format!("{}: linearisation: {e}", self.scenario.name)))
+        Linearised::new::<f64>(&self.scenario, &self.setup, &Default::default()).map_err(|source| {
+            FigureError::Loop {
+                case: self.scenario.name.clone(),
+                stage: LoopStage::Linearisation,
+                source,
+            }
+        })
     }
 }
 
@@ -351,7 +366,7 @@ pub const LINEARISED_METHOD: &str =
 /// `params/scenarios/NAME.toml`.
 pub fn load_scenario(inputs: &Inputs, name: &str) -> Result<Scenario, FigureError> {
     let path = scenario_path(&inputs.params_dir, name);
-    Scenario::load(&path).map_err(|e| FigureError::new(e.to_string()))
+    Ok(Scenario::load(&path)?)
 }
 
 /// `DIR/scenarios/NAME.toml`.

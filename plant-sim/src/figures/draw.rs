@@ -31,7 +31,7 @@ mod map;
 pub use map::draw_map;
 
 fn err<E: std::fmt::Debug>(e: E) -> PlotError {
-    PlotError(format!("{e:?}"))
+    PlotError::backend(e)
 }
 
 // ----- palette ---------------------------------------------------------------
@@ -538,7 +538,7 @@ pub fn draw(fig: &Figure, dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
     let mut out = Vec::new();
     for ext in ["png", "svg"] {
         let path = dir.join(format!("{}.{ext}", fig.id));
-        let at = |e: PlotError| PlotError(format!("{}: {}", path.display(), e.0));
+        let at = |e: PlotError| e.at(&path);
         match &fig.content {
             Content::Dq(runs) => {
                 let items: Vec<(&Trace, &DqFigure)> = runs
@@ -1953,8 +1953,7 @@ pub fn draw_outcome_map(map: &OutcomeMap, dir: &Path) -> Result<Vec<PathBuf>, Pl
     let mut out = Vec::new();
     for ext in ["png", "svg"] {
         let path = dir.join(format!("{}.{ext}", map.id));
-        render(&path, &MapPainter { map })
-            .map_err(|e| PlotError(format!("{}: {}", path.display(), e.0)))?;
+        render(&path, &MapPainter { map }).map_err(|e| e.at(&path))?;
         out.push(path);
     }
     Ok(out)

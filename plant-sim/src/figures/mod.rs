@@ -37,34 +37,130 @@ pub use nyquist::{exp_ap1_nyq, exp_ap2_nyq};
 pub use passivity::{lamda_ap12, sweep_2};
 pub use time::{destab_ap1, exp_scope, stab_ap2};
 
-use crate::admittance::EigenVerdict;
-use crate::admittance::SweepRow;
-use crate::analysis::nyquist::NyquistDeterminant;
+use crate::admittance::{AnalyticError, EigenVerdict, LoopError, SweepRow};
+use crate::analysis::nyquist::{NyquistDeterminant, NyquistError};
 use crate::engine::summary::Summary;
 use crate::engine::trace::Trace;
+use crate::engine::EngineError;
 use crate::plot::DqFigure;
-use gfm_firmware::VaDesign;
+use crate::scenario::ScenarioError;
+use gfm_firmware::{ParamError, VaDesign};
 use num_complex::Complex64;
 use std::fmt;
+use std::path::PathBuf;
 
-/// Why a figure could not be computed.
+/// Why a figure could not be computed: the typed cause, with the case (the
+/// scenario's name) it was computed for.
 #[derive(Clone, Debug, PartialEq)]
-pub struct FigureError(pub String);
+pub enum FigureError {
+    /// A scenario or converter file was refused.
+    Scenario(ScenarioError),
+    /// A converter file's parameters were refused by `Params::design`.
+    Param {
+        /// The converter file.
+        file: PathBuf,
+        /// The refused field.
+        source: ParamError,
+    },
+    /// An analytic admittance model could not be built.
+    Analytic(AnalyticError),
+    /// No analytic operating point for the case.
+    OperatingPoint {
+        /// The case.
+        case: String,
+        /// Why.
+        source: AnalyticError,
+    },
+    /// The closed loop of the case could not be set up, measured or
+    /// linearised.
+    Loop {
+        /// The case.
+        case: String,
+        /// What was being done.
+        stage: LoopStage,
+        /// Why.
+        source: LoopError,
+    },
+    /// A time-domain run failed.
+    Engine {
+        /// The case.
+        case: String,
+        /// Why.
+        source: EngineError,
+    },
+    /// No Nyquist analysis of the case.
+    Nyquist {
+        /// The case.
+        case: String,
+        /// Why.
+        source: NyquistError,
+    },
+    /// A figure about the PCC capacitor, for a grid without one.
+    NoCapacitor {
+        /// The case.
+        case: String,
+    },
+}
 
-impl FigureError {
-    /// An error with this message.
-    pub fn new(msg: impl Into<String>) -> Self {
-        Self(msg.into())
+/// What a [`FigureError::Loop`] was doing.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LoopStage {
+    /// Applying the case's loop set-up to its scenario.
+    Setup,
+    /// The injection measurement.
+    Measurement,
+    /// The z-domain linearisation.
+    Linearisation,
+}
+
+impl From<ScenarioError> for FigureError {
+    fn from(e: ScenarioError) -> Self {
+        Self::Scenario(e)
+    }
+}
+
+impl From<AnalyticError> for FigureError {
+    fn from(e: AnalyticError) -> Self {
+        Self::Analytic(e)
     }
 }
 
 impl fmt::Display for FigureError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(&self.0)
+        match self {
+            Self::Scenario(e) => write!(f, "{e}"),
+            Self::Param { file, source } => write!(f, "{}: {source}", file.display()),
+            Self::Analytic(e) => write!(f, "{e}"),
+            Self::OperatingPoint { case, source } => write!(f, "{case}: operating point: {source}"),
+            Self::Loop {
+                case,
+                stage,
+                source,
+            } => match stage {
+                LoopStage::Setup => write!(f, "{case}: {source}"),
+                LoopStage::Measurement => write!(f, "{case}: measurement: {source}"),
+                LoopStage::Linearisation => write!(f, "{case}: linearisation: {source}"),
+            },
+            Self::Engine { case, source } => write!(f, "{case}: {source}"),
+            Self::Nyquist { case, source } => write!(f, "{case}: Nyquist: {source}"),
+            Self::NoCapacitor { case } => write!(f, "{case}: the grid has no capacitor"),
+        }
     }
 }
 
-impl std::error::Error for FigureError {}
+impl std::error::Error for FigureError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Scenario(e) => Some(e),
+            Self::Param { source, .. } => Some(source),
+            Self::Analytic(e) | Self::OperatingPoint { source: e, .. } => Some(e),
+            Self::Loop { source, .. } => Some(source),
+            Self::Engine { source, .. } => Some(source),
+            Self::Nyquist { source, .. } => Some(source),
+            Self::NoCapacitor { .. } => None,
+        }
+    }
+}
 
 /// A figure of the paper, computed.
 #[derive(Clone, Debug)]

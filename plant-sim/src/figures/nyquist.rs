@@ -29,8 +29,7 @@ fn nyquist_case(inputs: &Inputs, scenario: &str, f_ff_hz: f64) -> Result<Nyquist
     let d = case.design();
     let grid = case.grid();
     let op = case.operating_point()?;
-    let outer =
-        OuterLoops::new(&d, &op, case.tau_d_s()).map_err(|e| FigureError::new(e.to_string()))?;
+    let outer = OuterLoops::new(&d, &op, case.tau_d_s())?;
     // Finer than the default refinement: the curve is drawn, not only counted.
     let options = AdaptiveOptions {
         n_initial: inputs.size.points.max(200),
@@ -48,7 +47,10 @@ fn nyquist_case(inputs: &Inputs, scenario: &str, f_ff_hz: f64) -> Result<Nyquist
         0,
         &options,
     )
-    .map_err(|e| FigureError::new(format!("{scenario}: Nyquist: {e}")))?;
+    .map_err(|source| FigureError::Nyquist {
+        case: scenario.to_string(),
+        source,
+    })?;
     let f_dots = freqs(1.0, super::admittance::EXP_F_HZ.1, inputs.size.dots * 2);
     let sim = case.linearised(&f_dots)?;
     let eigen = case.eigen()?;

@@ -212,8 +212,10 @@ pub fn lamda_ap12(inputs: &Inputs) -> Result<Figure, FigureError> {
         .par_iter()
         .map(|&(group, name)| {
             let case = Case::load(inputs, name, LoopSetup::default())?;
-            let (_, markers) = anti_resonance_hz(&case.scenario.grid)
-                .ok_or_else(|| FigureError::new(format!("{name}: the grid has no capacitor")))?;
+            let (_, markers) =
+                anti_resonance_hz(&case.scenario.grid).ok_or_else(|| FigureError::NoCapacitor {
+                    case: name.to_string(),
+                })?;
             let d = case.design();
             let tau = case.tau_d_s();
             let f_dots = freqs(HIGH_HZ.0, HIGH_HZ.1, inputs.size.dots);

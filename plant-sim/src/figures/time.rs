@@ -25,7 +25,10 @@ pub(crate) fn simulate(
     scenario: &Scenario,
     decimate: u64,
 ) -> Result<(Trace, Summary), FigureError> {
-    let err = |e: crate::engine::EngineError| FigureError::new(format!("{}: {e}", scenario.name));
+    let err = |source: crate::engine::EngineError| FigureError::Engine {
+        case: scenario.name.clone(),
+        source,
+    };
     let mut engine = Engine::<f32>::new(scenario).map_err(err)?;
     let mut trace = Trace::new(scenario.ts_s(), decimate, engine.ticks_total());
     engine.run(|e| trace.record(e)).map_err(err)?;

@@ -227,6 +227,27 @@ impl fmt::Display for PlantError {
     }
 }
 
+impl PlantError {
+    /// The field the error is about, named as in [`FilterParams`],
+    /// [`GridParams`] or [`SensorModel`] (`l_g_h`, `f_hz`, `gain_i`), when
+    /// it is about one.
+    pub fn field(&self) -> Option<&'static str> {
+        match *self {
+            Self::NonFinite { name, .. }
+            | Self::NonPositiveInductance { name, .. }
+            | Self::NegativeResistance { name, .. }
+            | Self::NegativeCapacitance { name, .. }
+            | Self::NonPositiveFrequency { name, .. }
+            | Self::NegativeNoise { name, .. }
+            | Self::NotInTopology { name, .. } => Some(name),
+            Self::NonPositiveSamplePeriod { .. } => Some("ts_s"),
+            Self::NegativeAmplitude { .. } => Some("v_ll_rms_v"),
+            Self::NegativeDuration { .. } => Some("duration_s"),
+            Self::NoSteadyState { .. } | Self::Discretisation => None,
+        }
+    }
+}
+
 impl std::error::Error for PlantError {}
 
 pub(super) fn check_finite(name: &'static str, value: f64) -> Result<f64, PlantError> {

@@ -300,14 +300,13 @@ pub(super) fn resolve_event(
             ..*cx.grid
         };
         if let Err(e) = Network::new(cx.filter, cx.topology, &grid) {
-            let msg = e.to_string();
             let name = [
                 ("l_g_h", "scr"),
                 ("r_g_ohm", "r_over_x"),
                 ("c_g_f", "c_g_pu"),
             ]
             .into_iter()
-            .find(|(si, _)| msg.contains(&format!("`{si}`")))
+            .find(|(si, _)| e.field() == Some(*si))
             .map_or("l_g_h", |(si, alt)| {
                 let given = match si {
                     "l_g_h" => zs.l_g_h.is_some() || zs.scr.is_none(),
@@ -320,7 +319,7 @@ pub(super) fn resolve_event(
                     alt
                 }
             });
-            return Err(err(name, msg));
+            return Err(err(name, e.to_string()));
         }
         *z_g = (l, r, c);
         actions.push(Action::GridImpedance {

@@ -522,7 +522,6 @@ fn grid_params(
 /// A plant parameter error, attributed to the field the user wrote (`scr`
 /// rather than the `l_g_h` it was turned into, for instance).
 fn plant_error(n: &Namer<'_>, g: &GridSpec, e: &crate::plant::PlantError) -> ScenarioError {
-    let msg = e.to_string();
     let field = [
         ("l_g_h", g.l_g_h.is_some(), "scr"),
         ("r_g_ohm", g.r_g_ohm.is_some(), "r_over_x"),
@@ -532,9 +531,9 @@ fn plant_error(n: &Namer<'_>, g: &GridSpec, e: &crate::plant::PlantError) -> Sce
         ("phase_rad", false, "phase_deg"),
     ]
     .into_iter()
-    .find(|(si, _, _)| msg.contains(&format!("`{si}`")))
+    .find(|(si, _, _)| e.field() == Some(*si))
     .map_or("grid", |(si, given, alt)| if given { si } else { alt });
-    n.err(field, msg)
+    n.err(field, e.to_string())
 }
 
 fn sensor_model(file: &Path, s: spec::SensorSpec) -> Result<SensorModel, ScenarioError> {
@@ -549,19 +548,8 @@ fn sensor_model(file: &Path, s: spec::SensorSpec) -> Result<SensorModel, Scenari
         seed: s.seed.unwrap_or(d.seed),
     };
     m.validate().map_err(|e| {
-        let msg = e.to_string();
-        let field = [
-            "noise_i_a",
-            "noise_v_v",
-            "gain_i",
-            "gain_v",
-            "offset_i_a",
-            "offset_v_v",
-        ]
-        .into_iter()
-        .find(|f| msg.contains(&format!("`{f}`")))
-        .unwrap_or("sensors");
-        ScenarioError::invalid(file, format!("sensors.{field}"), msg)
+        let field = e.field().unwrap_or("sensors");
+        ScenarioError::invalid(file, format!("sensors.{field}"), e.to_string())
     })?;
     Ok(m)
 }
