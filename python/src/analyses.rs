@@ -3,17 +3,16 @@
 
 use crate::errors::{self, Raised};
 use crate::{f64_bytes, load, Column};
-use gfm_firmware::{Feedforward, Real};
+use gfm_firmware::Feedforward;
 use nalgebra::Matrix2;
 use num_complex::Complex64;
 use plant_sim::admittance::stability::{assess, feedforward_cases};
 use plant_sim::admittance::{
-    sweep_at, to_pu, Admittance, InnerLoops, LinearisationOptions, Linearised, LoopError,
-    LoopSetup, MeasureOptions, Measurement, OperatingPoint, OuterLoops,
+    analytic_pu, measured_pu, sweep_at, LinearisationOptions, Linearised, LoopError, LoopSetup,
+    MeasureOptions, SweepRow,
 };
 use plant_sim::analysis::nyquist::log_space;
 use plant_sim::analysis::passivity::lambda_min;
-use plant_sim::scenario::Scenario;
 use plant_sim::sweep::{run_cases, Cell, Kind, Spec};
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
@@ -28,6 +27,10 @@ enum Method {
 }
 
 type Rows = Vec<(f64, Matrix2<Complex64>)>;
+
+fn rows(r: &[SweepRow]) -> Rows {
+    r.iter().map(|r| (r.f_hz, r.y_pu)).collect()
+}
 
 /// The options of `gfm_va.admittance` after `method` and `f_hz` (the CLI's
 /// options of the same names), as the dict the Python side passes.
@@ -148,7 +151,7 @@ pub fn admittance<'py>(
         );
     }
     let rows: Result<Rows, LoopError> = py.detach(|| match method {
-        Method::Analytic => analytic(&scenario, &setup, outer, tau_d_s, &f_hz),
+        Method::Analytic => analytic_pu(&scenario, &setup, outer, tau_d_s, &f_hz).map(|r| rows(&r)),
         Method::Linearised => {
             let opts = LinearisationOptions::default();
             let lin = if double.unwrap_or(true) {
@@ -166,11 +169,12 @@ pub fn admittance<'py>(
                 amplitude_pu,
                 ..MeasureOptions::default()
             };
-            if double.unwrap_or(false) {
-                measured::<f64>(&scenario, &setup, &opts, multitone, &f_hz)
+            let points = if double.unwrap_or(false) {
+                measured_pu::<f64>(&scenario, &setup, &opts, multitone, &f_hz, &|| ())
             } else {
-                measured::<f32>(&scenario, &setup, &opts, multitone, &f_hz)
-            }
+                measured_pu::<f32>(&scenario, &setup, &opts, multitone, &f_hz, &|| ())
+            }?;
+            Ok(points.iter().map(|(r, _)| (r.f_hz, r.y_pu)).collect())
         }
     });
     let rows = rows.map_err(|e| errors::analysis(&scenario.file, &e).into_pyerr(py))?;
@@ -184,54 +188,6 @@ pub fn admittance<'py>(
         f64_bytes(py, y),
         f64_bytes(py, rows.iter().map(|r| lambda_min(&r.1))),
     ))
-}
-
-fn analytic(
-    scenario: &Scenario,
-    setup: &LoopSetup,
-    outer: bool,
-    tau_d_s: Option<f64>,
-    f_hz: &[f64],
-) -> Result<Rows, LoopError> {
-    let s = setup.apply(scenario)?;
-    let tau_d = tau_d_s.unwrap_or_else(|| setup.tau_d_s(scenario));
-    let d = &s.design;
-    let model: Box<dyn Admittance> = if outer {
-        let op = OperatingPoint::solve(
-            d,
-            &s.grid,
-            s.operating_point.p_r_pu,
-            s.operating_point.q_r_pu,
-        )?;
-        Box::new(OuterLoops::new(d, &op, tau_d)?)
-    } else {
-        Box::new(InnerLoops::new(d, tau_d)?)
-    };
-    Ok(sweep_at(model.as_ref(), d.bases.z_ohm, f_hz)
-        .iter()
-        .map(|r| (r.f_hz, r.y_pu))
-        .collect())
-}
-
-fn measured<T: Real>(
-    scenario: &Scenario,
-    setup: &LoopSetup,
-    opts: &MeasureOptions,
-    multitone: bool,
-    f_hz: &[f64],
-) -> Result<Rows, LoopError> {
-    let m = Measurement::<T>::new(scenario, setup, opts)?;
-    let points = if multitone {
-        m.multitone(f_hz)?
-    } else {
-        m.sweep(f_hz, &|| ())
-            .into_iter()
-            .collect::<Result<Vec<_>, _>>()?
-    };
-    Ok(points
-        .iter()
-        .map(|p| (p.f_hz, to_pu(&p.y, m.z_base_ohm)))
-        .collect())
 }
 
 /// Leading modes in a case's `modes` (the CLI's `--modes` default).

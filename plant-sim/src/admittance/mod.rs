@@ -33,6 +33,8 @@
 //! - [`measured`]: the paper's Section V-A injection procedure on the
 //!   simulated loop (d and q runs per frequency, DFT, in parallel;
 //!   multitone).
+//! - [`methods`]: a scenario's per-unit Y by the analytic model or the
+//!   measurement at given frequencies (the CLI's and Python's entry).
 //! - [`stability`]: eigenvalue, Nyquist (eq. Lm) and time-domain verdicts.
 //! - [`closed_loop`]: which variant of a scenario's loop ([`LoopSetup`]) and
 //!   the errors ([`LoopError`]). Methods and numbers:
@@ -45,6 +47,7 @@ pub mod analytic;
 pub mod closed_loop;
 pub mod linearised;
 pub mod measured;
+pub mod methods;
 pub mod stability;
 
 pub use analytic::{
@@ -54,6 +57,7 @@ pub use analytic::{
 pub use closed_loop::{LoopError, LoopSetup};
 pub use linearised::{EigenVerdict, LinearisationOptions, Linearised, Mode};
 pub use measured::{MeasureOptions, MeasuredPoint, Measurement};
+pub use methods::{analytic_pu, measured_pu};
 
 use crate::analysis::{nyquist::log_space, passivity::lambda_min};
 use nalgebra::Matrix2;

@@ -8,8 +8,8 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use nalgebra::Matrix2;
 use num_complex::Complex64;
 use plant_sim::admittance::{
-    sweep_at, to_pu, Admittance, InnerLoops, LinearisationOptions, Linearised, LoopError,
-    LoopSetup, MeasureOptions, Measurement, OperatingPoint, OuterLoops, SweepRow,
+    analytic_pu, measured_pu, sweep_at, LinearisationOptions, Linearised, LoopError, LoopSetup,
+    MeasureOptions, SweepRow,
 };
 use plant_sim::analysis::nyquist::log_space;
 use plant_sim::analysis::passivity::lambda_min;
@@ -247,7 +247,14 @@ pub fn main(args: &AdmittanceArgs) -> ExitCode {
     let f_hz = log_space(args.f_min, f_max, args.points as usize);
 
     let rows: Result<Vec<(f64, Matrix2<Complex64>)>, LoopError> = match args.method {
-        Method::Analytic => analytic(&scenario, &setup, args, &f_hz),
+        Method::Analytic => analytic_pu(
+            &scenario,
+            &setup,
+            args.loops == Loops::Outer,
+            args.tau_d,
+            &f_hz,
+        )
+        .map(|r| pu_rows(&r)),
         Method::Linearised => {
             let opts = LinearisationOptions::default();
             let lin = if args.single {
@@ -315,31 +322,6 @@ fn pu_rows(rows: &[SweepRow]) -> Vec<(f64, Matrix2<Complex64>)> {
     rows.iter().map(|r| (r.f_hz, r.y_pu)).collect()
 }
 
-fn analytic(
-    scenario: &Scenario,
-    setup: &LoopSetup,
-    args: &AdmittanceArgs,
-    f_hz: &[f64],
-) -> Result<Vec<(f64, Matrix2<Complex64>)>, LoopError> {
-    let s = setup.apply(scenario)?;
-    let tau_d = args.tau_d.unwrap_or_else(|| setup.tau_d_s(scenario));
-    let d = &s.design;
-    let model: Box<dyn Admittance> = match args.loops {
-        Loops::Inner => Box::new(InnerLoops::new(d, tau_d)?),
-        Loops::Outer => {
-            let op = OperatingPoint::solve_network(
-                d,
-                &s.topology,
-                &s.grid,
-                s.operating_point.p_r_pu,
-                s.operating_point.q_r_pu,
-            )?;
-            Box::new(OuterLoops::new(d, &op, tau_d)?)
-        }
-    };
-    Ok(pu_rows(&sweep_at(model.as_ref(), d.bases.z_ohm, f_hz)))
-}
-
 fn measured<T: Real>(
     scenario: &Scenario,
     setup: &LoopSetup,
@@ -347,30 +329,22 @@ fn measured<T: Real>(
     multitone: bool,
     f_hz: &[f64],
 ) -> Result<Vec<(f64, Matrix2<Complex64>)>, LoopError> {
-    let m = Measurement::<T>::new(scenario, setup, opts)?;
-    let z = m.z_base_ohm;
-    let points = if multitone {
-        m.multitone(f_hz)?
-    } else {
-        let bar = ProgressBar::with_draw_target(
-            Some(2 * f_hz.len() as u64),
-            ProgressDrawTarget::hidden(),
-        );
-        if std::io::stderr().is_terminal() {
-            bar.set_draw_target(ProgressDrawTarget::stderr());
-        }
-        bar.set_style(
-            ProgressStyle::with_template(
-                "{msg} [{elapsed_precise}] {wide_bar} {pos}/{len} runs (ETA {eta})",
-            )
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
-        bar.set_message(format!("{}: injections", scenario.name));
-        let out = m.sweep(f_hz, &|| bar.inc(1));
-        bar.finish_and_clear();
-        out.into_iter().collect::<Result<Vec<_>, _>>()?
-    };
-    for p in &points {
+    let bar =
+        ProgressBar::with_draw_target(Some(2 * f_hz.len() as u64), ProgressDrawTarget::hidden());
+    if !multitone && std::io::stderr().is_terminal() {
+        bar.set_draw_target(ProgressDrawTarget::stderr());
+    }
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{msg} [{elapsed_precise}] {wide_bar} {pos}/{len} runs (ETA {eta})",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar.set_message(format!("{}: injections", scenario.name));
+    let points = measured_pu::<T>(scenario, setup, opts, multitone, f_hz, &|| bar.inc(1));
+    bar.finish_and_clear();
+    let points = points?;
+    for (_, p) in &points {
         if p.uncertainty > 1e-2 {
             eprintln!(
                 "warning: {:.3} Hz: relative uncertainty {:.1e} (noise-limited)",
@@ -378,5 +352,5 @@ fn measured<T: Real>(
             );
         }
     }
-    Ok(points.iter().map(|p| (p.f_hz, to_pu(&p.y, z))).collect())
+    Ok(points.iter().map(|(r, _)| (r.f_hz, r.y_pu)).collect())
 }
