@@ -41,7 +41,7 @@ fn bench_scenario<T: Real>(c: &mut Criterion, name: &str, float: &str) {
 fn engine(c: &mut Criterion) {
     // plotters is built with `ab_glyph` in this workspace: criterion's report
     // figures need the embedded font registered.
-    plant_sim::plot::register_fonts();
+    plant_sim::render::register_fonts();
     for name in ["sim-conv-ff-step", "sim-imc-ff-step", "sim-imc-ff50"] {
         bench_scenario::<f32>(c, name, "f32");
     }

@@ -9,7 +9,7 @@ pub mod faults;
 pub mod figures;
 pub mod output;
 pub mod plant;
-pub mod plot;
+pub mod render;
 pub mod resources;
 pub mod scenario;
 pub mod sweep;

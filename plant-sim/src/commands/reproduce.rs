@@ -75,7 +75,7 @@ fn make(id: &str, f: figures::FigureFn, inputs: &Inputs, out: &Path) -> Result<D
     let figure = f(inputs).map_err(|e| format!("Fig. {id}: {e}"))?;
     let csv = out.join(format!("{id}.csv"));
     figures::csv::write_file(&csv, &figure).map_err(|e| format!("{}: {e}", csv.display()))?;
-    let drawn = figures::draw::draw(&figure, out).map_err(|e| format!("Fig. {id}: {e}"))?;
+    let drawn = plant_sim::render::draw(&figure, out).map_err(|e| format!("Fig. {id}: {e}"))?;
     let name = |p: &Path| {
         p.file_name()
             .map_or_else(String::new, |n| n.to_string_lossy().into_owned())

@@ -3,7 +3,7 @@
 
 use super::{fail, progress_bar, EXIT_BAD_INPUT, EXIT_FAILED};
 use plant_sim::envelope::{run_case, CaseResult, Envelope, Outcome, CRITERIA};
-use plant_sim::figures::draw::{draw_outcome_map, OutcomeMap};
+use plant_sim::render::{draw_outcome_map, OutcomeMap};
 use rayon::prelude::*;
 use std::fmt::Write as _;
 use std::path::PathBuf;

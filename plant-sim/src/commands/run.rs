@@ -8,7 +8,7 @@ use plant_sim::engine::overview::{dq_of, Overview, PlotRecord};
 use plant_sim::engine::summary::{Summary, SummaryBuilder};
 use plant_sim::engine::{Engine, EngineError};
 use plant_sim::output::{csv_file, summary_json, summary_text, SampleSink};
-use plant_sim::plot::{draw_dq, full_figure, zoom_figure};
+use plant_sim::render::{draw_dq, full_figure, zoom_figure};
 use plant_sim::scenario::{Override, Scenario};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};

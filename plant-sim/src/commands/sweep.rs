@@ -4,7 +4,7 @@
 use super::{fail, EXIT_BAD_INPUT, EXIT_FAILED};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use plant_sim::columnar::{merge_parquet, write_table};
-use plant_sim::figures::draw::draw_map;
+use plant_sim::render::draw_map;
 use plant_sim::sweep::map::stability_map;
 use plant_sim::sweep::{merge_csv, run_cases, Shard, Spec};
 use std::io::{BufWriter, IsTerminal, Write};

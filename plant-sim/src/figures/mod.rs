@@ -25,7 +25,6 @@
 pub mod admittance;
 pub mod cases;
 pub mod csv;
-pub mod draw;
 pub mod index;
 pub mod nyquist;
 pub mod passivity;
@@ -42,7 +41,7 @@ use crate::analysis::nyquist::{NyquistDeterminant, NyquistError};
 use crate::engine::summary::Summary;
 use crate::engine::trace::Trace;
 use crate::engine::EngineError;
-use crate::plot::DqFigure;
+use crate::render::DqFigure;
 use crate::scenario::ScenarioError;
 use gfm_firmware::{ParamError, VaDesign};
 use num_complex::Complex64;
@@ -335,7 +334,7 @@ pub struct NyquistPlot {
     pub zoom_half_width: f64,
 }
 
-/// One time-domain run with its dq views (`plot::draw_dq`'s figures).
+/// One time-domain run with its dq views (`render::draw_dq`'s figures).
 #[derive(Clone, Debug)]
 pub struct DqRun {
     /// Scenario name.

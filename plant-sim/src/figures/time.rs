@@ -12,7 +12,7 @@ use crate::admittance::LoopSetup;
 use crate::engine::summary::{summarise, Segment, Summary};
 use crate::engine::trace::Trace;
 use crate::engine::Engine;
-use crate::plot::{full_figure, zoom_figure};
+use crate::render::{full_figure, zoom_figure};
 use crate::scenario::{Action, Scenario};
 use gfm_firmware::Feedforward;
 use rayon::prelude::*;

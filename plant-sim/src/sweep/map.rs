@@ -2,7 +2,7 @@
 //! of the facet axis, e.g. conventional beside IMC) a grid of cells over the
 //! two swept axes, each with its colour value (`max |z|` of the eigenvalues,
 //! or the Nyquist distance to `-1`) and its eigenvalue verdict, from which
-//! the figure draws the stable/unstable boundary. `figures::draw::draw_map`
+//! the figure draws the stable/unstable boundary. `render::draw_map`
 //! renders it.
 
 use super::{Cell, MapSpec, Spec, Table};

@@ -3,98 +3,11 @@
 //! (and SVG for vector output), over the whole run and zoomed around the
 //! instability.
 //!
-//! Text is drawn with DejaVu Sans compiled into the binary (the `dejavu`
-//! crate, through plotters' `ab_glyph` backend): no system fonts or font
-//! libraries are needed.
 
+use super::*;
 use crate::engine::overview::{DqChannel, DqSeries};
 use crate::engine::summary::Summary;
-use crate::engine::trace::Trace;
 use crate::scenario::Scenario;
-use plotters::coord::Shift;
-use plotters::prelude::*;
-use plotters::style::text_anchor::{HPos, Pos, VPos};
-use plotters::style::{register_font, FontStyle};
-use std::fmt;
-use std::path::Path;
-use std::sync::Once;
-
-/// Why a figure could not be drawn.
-#[derive(Debug, Clone, PartialEq)]
-pub enum PlotError {
-    /// The drawing backend failed (plotters' error, as it describes
-    /// itself: its type depends on the backend).
-    Backend(String),
-    /// Drawing into `path` failed.
-    File {
-        /// The image file.
-        path: std::path::PathBuf,
-        /// Why.
-        source: Box<PlotError>,
-    },
-}
-
-impl PlotError {
-    /// A backend error.
-    pub(crate) fn backend<E: fmt::Debug>(e: E) -> Self {
-        Self::Backend(format!("{e:?}"))
-    }
-
-    /// This error, as met drawing into `path`.
-    pub(crate) fn at(self, path: &std::path::Path) -> Self {
-        Self::File {
-            path: path.to_owned(),
-            source: Box::new(self),
-        }
-    }
-
-    fn body(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Self::Backend(m) => f.write_str(m),
-            Self::File { path, source } => {
-                write!(f, "{}: ", path.display())?;
-                source.body(f)
-            }
-        }
-    }
-}
-
-impl fmt::Display for PlotError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str("plot: ")?;
-        self.body(f)
-    }
-}
-
-impl std::error::Error for PlotError {
-    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
-        match self {
-            Self::Backend(_) => None,
-            Self::File { source, .. } => Some(source.as_ref()),
-        }
-    }
-}
-
-fn err<E: fmt::Debug>(e: E) -> PlotError {
-    PlotError::backend(e)
-}
-
-/// The family name the embedded font is registered under.
-const FONT: &str = "sans-serif";
-
-/// Registers the embedded DejaVu Sans as plotters' `"sans-serif"` (idempotent).
-/// Anything else in the process that draws text with plotters (criterion's
-/// reports, say) needs this too, as plotters is built with `ab_glyph` here.
-pub fn register_fonts() {
-    static ONCE: Once = Once::new();
-    ONCE.call_once(|| {
-        // Valid TrueType files from the `dejavu` crate: these cannot fail.
-        let _ = register_font(FONT, FontStyle::Normal, dejavu::sans::regular());
-        let _ = register_font(FONT, FontStyle::Bold, dejavu::sans::bold());
-        let _ = register_font(FONT, FontStyle::Italic, dejavu::sans::oblique());
-        let _ = register_font(FONT, FontStyle::Oblique, dejavu::sans::oblique());
-    });
-}
 
 /// What a dq figure shows.
 #[derive(Clone, Debug, PartialEq)]
@@ -162,19 +75,22 @@ pub fn zoom_figure(scenario: &Scenario, summary: &Summary) -> Option<DqFigure> {
 
 /// Draws `fig` from `run` to a PNG (`.png`) or SVG (`.svg`) file.
 pub fn draw_dq(path: &Path, run: &dyn DqSeries, fig: &DqFigure) -> Result<(), PlotError> {
-    register_fonts();
-    let svg = path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("svg"));
-    if svg {
-        let root = SVGBackend::new(path, fig.size_px).into_drawing_area();
-        draw(&root, run, fig)?;
-        root.present().map_err(err)
-    } else {
-        let root = BitMapBackend::new(path, fig.size_px).into_drawing_area();
-        draw(&root, run, fig)?;
-        root.present().map_err(err)
+    struct One<'a> {
+        run: &'a dyn DqSeries,
+        fig: &'a DqFigure,
     }
+    impl Painter for One<'_> {
+        fn size(&self) -> (u32, u32) {
+            self.fig.size_px
+        }
+        fn paint<DB: DrawingBackend>(
+            &self,
+            root: &DrawingArea<DB, Shift>,
+        ) -> Result<(), PlotError> {
+            draw(root, self.run, self.fig)
+        }
+    }
+    render(path, &One { run, fig })
 }
 
 fn range(series: &[&[(f64, f64)]]) -> (f64, f64) {
@@ -375,45 +291,33 @@ fn format_tick(x: f64) -> String {
     }
 }
 
-/// The family name under which [`register_fonts`] registers the embedded
-/// DejaVu Sans, for other drawing layers (e.g. `figures::draw`).
-pub fn font_family() -> &'static str {
-    FONT
-}
-
 /// Draws several dq figures stacked top to bottom into one PNG (`.png`) or
 /// SVG (`.svg`) file, each as [`draw_dq`] would draw it alone (the paper's
 /// "(a) the run, (b) zoom" layout). The file is as wide as the widest
 /// figure and as high as all of them.
 pub fn draw_dq_stack(path: &Path, figures: &[(&Trace, &DqFigure)]) -> Result<(), PlotError> {
-    register_fonts();
-    let w = figures.iter().map(|(_, f)| f.size_px.0).max().unwrap_or(1);
-    let h: u32 = figures.iter().map(|(_, f)| f.size_px.1).sum::<u32>().max(1);
-    fn stack<DB: DrawingBackend>(
-        root: &DrawingArea<DB, Shift>,
-        figures: &[(&Trace, &DqFigure)],
-    ) -> Result<(), PlotError> {
-        root.fill(&WHITE).map_err(err)?;
-        let mut rest = root.clone();
-        for (trace, fig) in figures {
-            let (top, bottom) = rest.split_vertically(fig.size_px.1);
-            draw(&top, *trace, fig)?;
-            rest = bottom;
+    struct Stack<'a, 'b>(&'b [(&'a Trace, &'a DqFigure)]);
+    impl Painter for Stack<'_, '_> {
+        fn size(&self) -> (u32, u32) {
+            let w = self.0.iter().map(|(_, f)| f.size_px.0).max().unwrap_or(1);
+            let h: u32 = self.0.iter().map(|(_, f)| f.size_px.1).sum::<u32>().max(1);
+            (w, h)
         }
-        Ok(())
+        fn paint<DB: DrawingBackend>(
+            &self,
+            root: &DrawingArea<DB, Shift>,
+        ) -> Result<(), PlotError> {
+            root.fill(&WHITE).map_err(err)?;
+            let mut rest = root.clone();
+            for (trace, fig) in self.0 {
+                let (top, bottom) = rest.split_vertically(fig.size_px.1);
+                draw(&top, *trace, fig)?;
+                rest = bottom;
+            }
+            Ok(())
+        }
     }
-    let svg = path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("svg"));
-    if svg {
-        let root = SVGBackend::new(path, (w, h)).into_drawing_area();
-        stack(&root, figures)?;
-        root.present().map_err(err)
-    } else {
-        let root = BitMapBackend::new(path, (w, h)).into_drawing_area();
-        stack(&root, figures)?;
-        root.present().map_err(err)
-    }
+    render(path, &Stack(figures))
 }
 
 #[cfg(test)]

@@ -2,16 +2,8 @@
 //! one panel per facet, cells coloured on viridis, the stable/unstable
 //! boundary black, a colour bar at the right.
 
-use super::{
-    decade_label, draw_title, err, font, linear_ticks, render, tick, viridis, Painter, LABEL_FONT,
-    PANEL_FONT, TICK_FONT, TITLE_PX,
-};
-use crate::plot::PlotError;
+use super::*;
 use crate::sweep::map::StabilityMap;
-use plotters::coord::Shift;
-use plotters::prelude::*;
-use plotters::style::text_anchor::{HPos, Pos, VPos};
-use std::path::Path;
 
 struct MapPainter<'a> {
     map: &'a StabilityMap,
