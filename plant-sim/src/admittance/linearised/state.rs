@@ -1,0 +1,188 @@
+//! The controller's part of the linearisation's state: its names,
+//! quantities and the reading and writing of a [`ControllerState`], all
+//! through the firmware's [`StateVector`] visit.
+
+use super::{wrap, ENGINE_NAMES, N_ENGINE, N_FULL};
+use gfm_firmware::state_vector::{Quantity, StateVector, Visitor};
+use gfm_firmware::{Complex, ControllerState, Real};
+use std::sync::OnceLock;
+
+/// Names and quantities of the states of the full map.
+pub(super) struct Layout {
+    pub(super) names: Vec<String>,
+    /// The controller's quantity of each state (`None`: the engine's).
+    pub(super) quantities: Vec<Option<Quantity>>,
+    /// The power loop's angle, `theta - vartheta_k`.
+    pub(super) theta: usize,
+}
+
+impl Layout {
+    pub(super) fn get() -> &'static Layout {
+        static LAYOUT: OnceLock<Layout> = OnceLock::new();
+        LAYOUT.get_or_init(|| {
+            let mut d = Describe::default();
+            ControllerState::<f64>::default().visit(&mut d);
+            let mut names: Vec<String> = ENGINE_NAMES.iter().map(|&n| n.to_owned()).collect();
+            names.extend(d.names);
+            let mut quantities = vec![None; N_ENGINE];
+            quantities.extend(d.quantities.into_iter().map(Some));
+            assert_eq!(
+                names.len(),
+                N_FULL,
+                "ControllerState's LEN and visit disagree"
+            );
+            let theta = names
+                .iter()
+                .position(|n| n == "power.theta_minus_frame")
+                .expect("the power loop's angle is a controller state");
+            Layout {
+                names,
+                quantities,
+                theta,
+            }
+        })
+    }
+
+    /// An angle: differences and residuals are taken modulo `2 pi`.
+    pub(super) fn is_angle(&self, i: usize) -> bool {
+        self.quantities[i] == Some(Quantity::Angle)
+    }
+}
+
+/// Names of the states of the full map, in order. Pairs are `d`, `q` in the
+/// grid frame (alpha-beta quantities rotated by `-vartheta_k`) or the real
+/// and imaginary parts of a controller signal in its own frame (`_p`, `_q`
+/// for a power); an angle is its deviation from the frame (`_minus_frame`).
+pub fn full_state_names() -> &'static [String] {
+    &Layout::get().names
+}
+
+/// Records the controller's state names (`power.filter.u_p`) and quantities.
+#[derive(Default)]
+pub(super) struct Describe {
+    pub(super) path: Vec<&'static str>,
+    pub(super) names: Vec<String>,
+    pub(super) quantities: Vec<Quantity>,
+}
+
+impl Describe {
+    pub(super) fn push(&mut self, name: &str, suffix: &str, q: Quantity) {
+        let mut s = String::new();
+        for p in &self.path {
+            s.push_str(p);
+            s.push('.');
+        }
+        s.push_str(name);
+        s.push_str(suffix);
+        self.names.push(s);
+        self.quantities.push(q);
+    }
+}
+
+impl<T> Visitor<T> for Describe {
+    fn enter(&mut self, name: &'static str) {
+        self.path.push(name);
+    }
+    fn leave(&mut self) {
+        self.path.pop();
+    }
+    fn real(&mut self, name: &'static str, q: Quantity, _: &mut T) {
+        let suffix = if q == Quantity::Angle {
+            "_minus_frame"
+        } else {
+            ""
+        };
+        self.push(name, suffix, q);
+    }
+    fn complex(&mut self, name: &'static str, q: Quantity, _: &mut Complex<T>) {
+        let (re, im) = if q == Quantity::PowerPu {
+            ("_p", "_q")
+        } else {
+            ("_d", "_q")
+        };
+        self.push(name, re, q);
+        self.push(name, im, q);
+    }
+    fn flag(&mut self, _: &'static str, _: &mut bool) {}
+}
+
+/// Reads a controller state into `out`; an angle as its deviation from
+/// `frame_rad`.
+pub(super) struct Read<'a> {
+    pub(super) out: &'a mut [f64],
+    pub(super) at: usize,
+    pub(super) frame_rad: f64,
+}
+
+impl<T: Real> Visitor<T> for Read<'_> {
+    fn enter(&mut self, _: &'static str) {}
+    fn leave(&mut self) {}
+    fn real(&mut self, _: &'static str, q: Quantity, x: &mut T) {
+        let v = x.to_f64_lossless();
+        self.out[self.at] = if q == Quantity::Angle {
+            wrap(v - self.frame_rad)
+        } else {
+            v
+        };
+        self.at += 1;
+    }
+    fn complex(&mut self, name: &'static str, _: Quantity, z: &mut Complex<T>) {
+        // A pair is never an angle.
+        self.real(name, Quantity::PerUnit, &mut z.re);
+        self.real(name, Quantity::PerUnit, &mut z.im);
+    }
+    fn flag(&mut self, _: &'static str, _: &mut bool) {}
+}
+
+/// Writes `src` into a controller state; an angle as `frame_rad` plus its
+/// deviation. Flags keep their value.
+pub(super) struct Write<'a> {
+    pub(super) src: &'a [f64],
+    pub(super) at: usize,
+    pub(super) frame_rad: f64,
+}
+
+impl<T: Real> Visitor<T> for Write<'_> {
+    fn enter(&mut self, _: &'static str) {}
+    fn leave(&mut self) {}
+    fn real(&mut self, _: &'static str, q: Quantity, x: &mut T) {
+        let v = self.src[self.at];
+        *x = T::lit(if q == Quantity::Angle {
+            wrap(self.frame_rad + v)
+        } else {
+            v
+        });
+        self.at += 1;
+    }
+    fn complex(&mut self, name: &'static str, _: Quantity, z: &mut Complex<T>) {
+        self.real(name, Quantity::PerUnit, &mut z.re);
+        self.real(name, Quantity::PerUnit, &mut z.im);
+    }
+    fn flag(&mut self, _: &'static str, _: &mut bool) {}
+}
+
+/// `state`'s numbers, an angle relative to `frame_rad`, into `out`.
+pub(super) fn read_state<T: Real, S: StateVector<T> + Clone>(
+    state: &S,
+    frame_rad: f64,
+    out: &mut [f64],
+) {
+    let mut r = Read {
+        out,
+        at: 0,
+        frame_rad,
+    };
+    state.clone().visit(&mut r);
+    debug_assert_eq!(r.at, S::LEN);
+}
+
+/// Writes `src` (as [`read_state`] gives it) into `state`.
+pub(super) fn write_state<T: Real, S: StateVector<T>>(state: &mut S, frame_rad: f64, src: &[f64]) {
+    let mut w = Write {
+        src,
+        at: 0,
+        frame_rad,
+    };
+    state.visit(&mut w);
+    debug_assert_eq!(w.at, S::LEN);
+}
