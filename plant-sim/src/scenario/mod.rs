@@ -55,7 +55,7 @@ use std::path::{Path, PathBuf};
 
 /// The power references and how they are reached from zero at start-up.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct OperatingPoint {
+pub struct PowerSetpoint {
     /// Active-power reference `P_r` \[pu\].
     pub p_r_pu: f64,
     /// Reactive-power reference `Q_r` \[pu\].
@@ -90,7 +90,7 @@ pub struct Scenario {
     /// the paper's), 0 = `tau_d = 0.5 T_s` (PWM hold only).
     pub computation_delay_periods: u32,
     /// Operating point and start-up ramp.
-    pub operating_point: OperatingPoint,
+    pub operating_point: PowerSetpoint,
     /// Start of the first analysed segment \[s\]; before it the start-up
     /// transient is not analysed.
     pub settle_s: f64,
@@ -317,7 +317,7 @@ fn resolve(
         topology,
         duration_s: run.duration_s,
         computation_delay_periods: run.computation_delay_periods,
-        operating_point: OperatingPoint {
+        operating_point: PowerSetpoint {
             p_r_pu: op.p_r_pu,
             q_r_pu: op.q_r_pu,
             ramp_s: op.ramp_s,
