@@ -314,8 +314,8 @@ pub trait Plant {
     /// The converter applies this tick's output for one period; the plant
     /// advances to the next sampling instant.
     fn actuate(&mut self, out: &Output<f32>);
-    /// A grid or sensor event from now on.
-    fn apply(&mut self, event: &GridEvent);
+    /// A grid or sensor disturbance from now on.
+    fn apply(&mut self, event: &Disturbance);
     /// The grid-voltage angle at the coming sampling instant \[rad\]: what a
     /// PLL would hand the controller before it is enabled.
     fn sync_angle_rad(&self) -> f32;
@@ -323,7 +323,7 @@ pub trait Plant {
 
 /// What happens to the grid or the sensors.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub enum GridEvent {
+pub enum Disturbance {
     /// The grid voltage's phase jumps by `rad`.
     PhaseJump {
         /// Jump \[rad\].
@@ -347,7 +347,7 @@ pub enum GridEvent {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Event {
     /// Something the plant does.
-    Grid(GridEvent),
+    Grid(Disturbance),
     /// An online feedforward retune (`set_feedforward`).
     Retune(Feedforward<f32>),
     /// New power references.
@@ -747,12 +747,12 @@ impl Plant for SyntheticGrid {
             (self.theta_rad + self.omega_rad_s * self.ts_s) % (2.0 * std::f64::consts::PI);
     }
 
-    fn apply(&mut self, event: &GridEvent) {
+    fn apply(&mut self, event: &Disturbance) {
         match *event {
-            GridEvent::PhaseJump { rad } => self.theta_rad += rad,
-            GridEvent::Voltage { pu } => self.amplitude_pu = pu,
-            GridEvent::DcLink { pu } => self.v_dc_v = pu * self.v_peak_v,
-            GridEvent::NanSample => self.nan_next = true,
+            Disturbance::PhaseJump { rad } => self.theta_rad += rad,
+            Disturbance::Voltage { pu } => self.amplitude_pu = pu,
+            Disturbance::DcLink { pu } => self.v_dc_v = pu * self.v_peak_v,
+            Disturbance::NanSample => self.nan_next = true,
         }
     }
 

@@ -16,7 +16,7 @@ use gfm_firmware::{Feedforward, Params, ParamsBuilder, Status, VaDesign};
 use hil_tests::pil::closed_loop::{self, ClosedLoop};
 use hil_tests::pil::protocol::{op, Config, HostBench, Machine, ParamSet, Record, Request};
 use hil_tests::pil::{
-    config, first_mismatch, record, Case, Configuration, CostReport, Event, GridEvent, Pil,
+    config, first_mismatch, record, Case, Configuration, CostReport, Event, Disturbance, Pil,
     Recording, Scenario, SyntheticGrid, Timing, CALIBRATION_LOOPS, REPEATS,
 };
 use plant_sim::engine::summary::{Segment, Summary};
@@ -39,9 +39,9 @@ fn bit_exact_events() -> Vec<(f64, Event)> {
     let grid = Event::Grid;
     vec![
         (0.25, low_pass(1500.0)),
-        (0.40, grid(GridEvent::PhaseJump { rad: 0.5 })),
-        (0.50, grid(GridEvent::Voltage { pu: 0.5 })),
-        (0.52, grid(GridEvent::Voltage { pu: 1.0 })),
+        (0.40, grid(Disturbance::PhaseJump { rad: 0.5 })),
+        (0.50, grid(Disturbance::Voltage { pu: 0.5 })),
+        (0.52, grid(Disturbance::Voltage { pu: 1.0 })),
         (
             0.60,
             Event::PowerReferences {
@@ -49,14 +49,14 @@ fn bit_exact_events() -> Vec<(f64, Event)> {
                 q_r_pu: 0.2,
             },
         ),
-        (0.65, grid(GridEvent::DcLink { pu: 1.6 })),
+        (0.65, grid(Disturbance::DcLink { pu: 1.6 })),
         (
             0.66,
-            grid(GridEvent::DcLink {
+            grid(Disturbance::DcLink {
                 pu: SyntheticGrid::V_DC_PU,
             }),
         ),
-        (0.75, grid(GridEvent::NanSample)),
+        (0.75, grid(Disturbance::NanSample)),
         (0.80, Event::ResetEnable),
         (0.85, Event::Retune(Feedforward::Unfiltered)),
         (0.90, low_pass(50.0)),
@@ -133,16 +133,16 @@ const COST_TICKS: usize = 1600;
 fn cost_events() -> Vec<(f64, Event)> {
     vec![
         (0.05, Event::Timing(REPEATS)),
-        (0.35, Event::Grid(GridEvent::Voltage { pu: 0.2 })),
-        (0.45, Event::Grid(GridEvent::DcLink { pu: 0.6 })),
+        (0.35, Event::Grid(Disturbance::Voltage { pu: 0.2 })),
+        (0.45, Event::Grid(Disturbance::DcLink { pu: 0.6 })),
         (
             0.50,
-            Event::Grid(GridEvent::DcLink {
+            Event::Grid(Disturbance::DcLink {
                 pu: SyntheticGrid::V_DC_PU,
             }),
         ),
-        (0.55, Event::Grid(GridEvent::Voltage { pu: 1.0 })),
-        (0.70, Event::Grid(GridEvent::NanSample)),
+        (0.55, Event::Grid(Disturbance::Voltage { pu: 1.0 })),
+        (0.70, Event::Grid(Disturbance::NanSample)),
         (0.80, Event::ResetEnable),
     ]
 }
