@@ -7,7 +7,7 @@
 //! 1. [`Pil::get`] builds the image `hil-tests/pil-target` for
 //!    `thumbv7em-none-eabihf` (into `target/pil`) and finds
 //!    `qemu-system-arm`; without either it skips (or fails in CI, see there).
-//! 2. A [`Scenario`] (a row of a table: parameter set, VA design, events)
+//! 2. A [`Script`] (a row of a table: parameter set, VA design, events)
 //!    is played by [`record`] on the host in closed loop with a [`Plant`]:
 //!    the host's controller (the protocol's [`Machine`], the same code the
 //!    image runs) answers every tick, the plant turns the duties into the
@@ -416,7 +416,7 @@ impl Configuration {
 
 /// One row of a scenario table.
 #[derive(Clone, Debug)]
-pub struct Scenario {
+pub struct Script {
     /// Name in reports.
     pub name: &'static str,
     /// Controller configuration.
@@ -431,7 +431,7 @@ pub struct Scenario {
     pub events: Vec<(f64, Event)>,
 }
 
-impl Scenario {
+impl Script {
     /// The events that fall on tick `n`.
     fn events_at(&self, n: usize) -> impl Iterator<Item = &Event> {
         let ticks = self.ticks as f64;
@@ -490,7 +490,7 @@ impl Recording {
 ///
 /// Each tick: the scenario's events for that tick, then the plant's
 /// measurements go to the host controller, whose output the plant applies.
-pub fn record(s: &Scenario, plant: &mut impl Plant) -> Recording {
+pub fn record(s: &Script, plant: &mut impl Plant) -> Recording {
     let mut m = Machine::new(HostBench);
     let mut rec = Recording::default();
     let setup = std::iter::once(Request::Info)
@@ -896,10 +896,10 @@ pub struct Cost {
     pub min: u32,
 }
 
-/// Instructions per tick per case, of one scenario run on the image.
+/// Instructions per tick per case, of one script run on the image.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CostReport {
-    /// Scenario name.
+    /// Script name.
     pub name: &'static str,
     /// Timing used.
     pub timing: Timing,
@@ -1188,7 +1188,7 @@ mod tests {
     #[test]
     fn synthetic_grid_regulates_to_the_power_reference_on_the_host() {
         for set in [ParamSet::TableI, ParamSet::TableII5kW] {
-            let s = Scenario {
+            let s = Script {
                 name: "settle",
                 config: config(set, VaDesign::Imc).into(),
                 p_r_pu: 0.5,

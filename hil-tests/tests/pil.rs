@@ -17,7 +17,7 @@ use hil_tests::pil::closed_loop::{self, ClosedLoop};
 use hil_tests::pil::protocol::{op, Config, HostBench, Machine, ParamSet, Record, Request};
 use hil_tests::pil::{
     config, first_mismatch, record, Case, Configuration, CostReport, Event, Disturbance, Pil,
-    Recording, Scenario, SyntheticGrid, Timing, CALIBRATION_LOOPS, REPEATS,
+    Recording, Script, SyntheticGrid, Timing, CALIBRATION_LOOPS, REPEATS,
 };
 use plant_sim::engine::summary::{Segment, Summary};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -65,7 +65,7 @@ fn bit_exact_events() -> Vec<(f64, Event)> {
 }
 
 /// The bit-exactness table: every VA design on Table I and Table II (5 kW).
-fn bit_exact_rows() -> Vec<Scenario> {
+fn bit_exact_rows() -> Vec<Script> {
     let mut rows = Vec::new();
     for (set, set_name) in [
         (ParamSet::TableI, "Table I"),
@@ -75,7 +75,7 @@ fn bit_exact_rows() -> Vec<Scenario> {
             (VaDesign::Imc, "IMC"),
             (VaDesign::Conventional, "conventional"),
         ] {
-            rows.push(Scenario {
+            rows.push(Script {
                 name: leak(format!("{set_name}, {va_name}")),
                 config: config(set, va).into(),
                 p_r_pu: 0.5,
@@ -85,7 +85,7 @@ fn bit_exact_rows() -> Vec<Scenario> {
             });
         }
     }
-    rows.push(Scenario {
+    rows.push(Script {
         name: "user's converter (10 kW, 400 V, 20 kHz), IMC, delay compensation",
         config: Configuration::User(user_params()),
         p_r_pu: 0.5,
@@ -112,7 +112,7 @@ fn user_params() -> Params<f64> {
 }
 
 /// The synthetic grid for a scenario's parameter set.
-fn plant_of(s: &Scenario) -> SyntheticGrid {
+fn plant_of(s: &Script) -> SyntheticGrid {
     SyntheticGrid::for_params(&s.config.params_f64(), 0.3).expect("the row's set validates")
 }
 
@@ -193,11 +193,11 @@ const COST_ROWS: [(ParamSet, &str, VaDesign, bool, Option<u32>); 6] = [
     ),
 ];
 
-fn cost_rows() -> Vec<(Scenario, Option<u32>)> {
+fn cost_rows() -> Vec<(Script, Option<u32>)> {
     COST_ROWS
         .iter()
         .map(|&(set, name, va, delay_compensation, budget)| {
-            let scenario = Scenario {
+            let scenario = Script {
                 name,
                 config: Config {
                     delay_compensation,
@@ -212,7 +212,7 @@ fn cost_rows() -> Vec<(Scenario, Option<u32>)> {
             (scenario, budget)
         })
         .chain(std::iter::once((
-            Scenario {
+            Script {
                 name: "user's converter (10 kW, 400 V, 20 kHz), IMC, delay compensation",
                 config: Configuration::User(user_params()),
                 p_r_pu: 0.5,
@@ -1035,7 +1035,7 @@ fn api_calls_are_timed_and_bounded() {
     let recordings: Vec<Recording> = columns
         .iter()
         .map(|(name, cfg)| {
-            let s = Scenario {
+            let s = Script {
                 name,
                 config: *cfg,
                 p_r_pu: 0.5,
