@@ -8,7 +8,7 @@
 //!    `thumbv7em-none-eabihf` (into `target/pil`) and finds
 //!    `qemu-system-arm`; without either it skips (or fails in CI, see there).
 //! 2. A [`Script`] (a row of a table: parameter set, VA design, events)
-//!    is played by [`record`] on the host in closed loop with a [`Plant`]:
+//!    is played by [`record`] on the host in closed loop with a [`PlantModel`]:
 //!    the host's controller (the protocol's [`Machine`], the same code the
 //!    image runs) answers every tick, the plant turns the duties into the
 //!    next measurements. The result is a [`Recording`]: the requests and the
@@ -19,7 +19,7 @@
 //!    [`Timing`] turns into instructions per tick; [`CostReport`] sums them
 //!    up per operating case.
 //!
-//! The recorder's plant is a trait, [`Plant`]; the synthetic model here,
+//! The recorder's plant is a trait, [`PlantModel`]; the synthetic model here,
 //! [`SyntheticGrid`], drives the event and cost tables (sags, dc-link dips,
 //! NaN samples that plant-sim's scenarios do not have).
 //!
@@ -308,7 +308,7 @@ fn scratch_dir() -> Result<PathBuf, String> {
 
 /// Where a recording's measurements come from: anything that turns the
 /// controller's outputs into the next tick's measurements.
-pub trait Plant {
+pub trait PlantModel {
     /// The measurements sampled at the start of the coming tick.
     fn measure(&mut self) -> Measurements<f32>;
     /// The converter applies this tick's output for one period; the plant
@@ -490,7 +490,7 @@ impl Recording {
 ///
 /// Each tick: the scenario's events for that tick, then the plant's
 /// measurements go to the host controller, whose output the plant applies.
-pub fn record(s: &Script, plant: &mut impl Plant) -> Recording {
+pub fn record(s: &Script, plant: &mut impl PlantModel) -> Recording {
     let mut m = Machine::new(HostBench);
     let mut rec = Recording::default();
     let setup = std::iter::once(Request::Info)
@@ -711,7 +711,7 @@ impl SyntheticGrid {
     }
 }
 
-impl Plant for SyntheticGrid {
+impl PlantModel for SyntheticGrid {
     fn measure(&mut self) -> Measurements<f32> {
         let v = self.grid_voltage();
         let mut m = Measurements {
