@@ -16,7 +16,7 @@ use gfm_firmware::{Feedforward, Params, ParamsBuilder, Status, VaDesign};
 use hil_tests::pil::closed_loop::{self, ClosedLoop};
 use hil_tests::pil::protocol::{op, Config, HostBench, Machine, ParamSet, Record, Request};
 use hil_tests::pil::{
-    config, first_mismatch, record, Case, Configuration, CostReport, Event, Disturbance, Pil,
+    config, first_mismatch, record, Case, Configuration, CostReport, Disturbance, Event, Pil,
     Recording, Script, SyntheticGrid, Timing, CALIBRATION_LOOPS, REPEATS,
 };
 use plant_sim::engine::summary::{Segment, Summary};

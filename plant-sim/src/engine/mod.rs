@@ -62,7 +62,7 @@ mod probe;
 pub mod summary;
 pub mod trace;
 
-use crate::plant::{Measurements as PlantMeasurements, Plant, PlantError};
+use crate::plant::{Plant, PlantError, PlantMeasurements};
 use crate::scenario::{ticks_until, Action, Scenario};
 use gfm_firmware::{
     clarke, inv_clarke, park, Complex, Controller, Fault, Feedforward, Measurements, Output,

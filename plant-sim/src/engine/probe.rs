@@ -4,7 +4,7 @@
 //! Nothing here changes how the engine steps.
 
 use super::{Engine, EngineError};
-use crate::plant::{Measurements as PlantMeasurements, Plant};
+use crate::plant::{Plant, PlantMeasurements};
 use gfm_firmware::{Controller, Real};
 
 impl<T: Real> Engine<T> {

@@ -170,7 +170,7 @@ pub use network::{
 pub use numerics::expm;
 use numerics::{clarke, inverse_clarke, rotation, wrap_angle};
 use params::{check_amplitude, check_finite, check_frequency};
-pub use params::{FilterParams, GridParams, Measurements, PlantError, SensorModel};
+pub use params::{FilterParams, GridParams, PlantError, PlantMeasurements, SensorModel};
 
 /// Size of `[x; u]`, the part of the plant vector that evolves.
 const N_Z: usize = N_STATES + 2;
@@ -330,7 +330,7 @@ impl Plant {
     /// (advances the noise generator when noise is configured). Without
     /// capacitor the PCC voltage uses the held converter voltage, see
     /// [feedthrough](self#feedthrough-without-c_g).
-    pub fn measure(&mut self) -> Measurements {
+    pub fn measure(&mut self) -> PlantMeasurements {
         let truth = self.true_state();
         if self.sensor.is_ideal() {
             return truth;
@@ -355,13 +355,13 @@ impl Plant {
     }
 
     /// True values at the current sample instant, `y = C x + D_e e_held + D_s v_s`.
-    pub fn true_state(&self) -> Measurements {
+    pub fn true_state(&self) -> PlantMeasurements {
         let v_s = self.source_ab_v() + self.source_perturbation_ab_v();
         let x = self.w.fixed_rows::<N_STATES>(0);
         let e = self.w.fixed_rows::<2>(IDX_E);
         let y = self.model.c * x + self.model.d_e * e + self.model.d_s * v_s;
         let pair = |i: usize| inverse_clarke(Vector2::new(y[i], y[i + 1]));
-        Measurements {
+        PlantMeasurements {
             i_abc_a: pair(IDX_I_F),
             v_abc_v: pair(IDX_V),
             i_g_abc_a: pair(IDX_I_G),

@@ -67,7 +67,7 @@ impl GridParams {
 /// measured_p = gain_p * true_p + offset_p + noise_std * n_p,   n_p ~ N(0, 1) i.i.d.
 /// ```
 ///
-/// per phase `p` of `a, b, c`. The grid-side channels of [`Measurements`]
+/// per phase `p` of `a, b, c`. The grid-side channels of [`PlantMeasurements`]
 /// (`i_g_abc_a`, `v_g_abc_v`) are diagnostics and always true values.
 /// [`Default`] is ideal sensors.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -131,7 +131,7 @@ impl SensorModel {
 
 /// Phase quantities at one sample instant, in a, b, c.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-pub struct Measurements {
+pub struct PlantMeasurements {
     /// Converter (filter) current `i_f`, converter to PCC, A.
     pub i_abc_a: [f64; 3],
     /// The voltage the controller measures, V: the PCC voltage (L filter)
