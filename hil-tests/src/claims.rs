@@ -22,6 +22,7 @@
 use crate::check::{num, Bound, RowResult};
 use crate::sim::{self, Run};
 use crate::workspace;
+use crate::SuiteError;
 use gfm_firmware::{Design, Feedforward, VaDesign};
 use nalgebra::Matrix2;
 use num_complex::Complex64;
@@ -29,7 +30,7 @@ use plant_sim::admittance::stability::{
     assess, feedforward_at, Assessment, NYQUIST_F_MAX_HZ, NYQUIST_F_MIN_HZ,
 };
 use plant_sim::admittance::{
-    s_of_hz, to_pu, y_inner, InnerLoops, LinearisationOptions, Linearised, LoopError, LoopSetup,
+    s_of_hz, to_pu, y_inner, InnerLoops, LinearisationOptions, Linearised, LoopSetup,
     MeasureOptions, Measurement, OperatingPoint, OuterLoops,
 };
 use plant_sim::analysis::mat2;
@@ -287,7 +288,7 @@ struct Analysed {
 /// Executes rows; caches time-domain runs per scenario.
 #[derive(Debug, Default)]
 pub struct Runner {
-    runs: HashMap<&'static str, Result<Rc<Analysed>, String>>,
+    runs: HashMap<&'static str, Result<Rc<Analysed>, SuiteError>>,
 }
 
 impl Runner {
@@ -310,13 +311,13 @@ impl Runner {
             Test::Agreement(a) => agreement(a, &mut r),
         };
         if let Err(e) = outcome {
-            r.error = Some(e);
+            r.error = Some(e.to_string());
         }
         r.wall = started.elapsed();
         r
     }
 
-    fn simulate(&mut self, scenario: &'static str) -> Result<Rc<Analysed>, String> {
+    fn simulate(&mut self, scenario: &'static str) -> Result<Rc<Analysed>, SuiteError> {
         self.runs
             .entry(scenario)
             .or_insert_with(|| {
@@ -335,7 +336,7 @@ impl Runner {
             .clone()
     }
 
-    fn time_domain(&mut self, t: &TimeDomain, r: &mut RowResult) -> Result<(), String> {
+    fn time_domain(&mut self, t: &TimeDomain, r: &mut RowResult) -> Result<(), SuiteError> {
         let run = self.simulate(t.scenario)?;
         r.note(format!(
             "scenario {} ({} periods, {:.2} s wall with the summary)",
@@ -451,7 +452,7 @@ impl Runner {
         Ok(())
     }
 
-    fn verdicts_agree(&mut self, v: &VerdictsAgree, r: &mut RowResult) -> Result<(), String> {
+    fn verdicts_agree(&mut self, v: &VerdictsAgree, r: &mut RowResult) -> Result<(), SuiteError> {
         r.reference = format!("{}, {}", r.reference, v.scenario);
         let run = self.simulate(v.scenario)?;
         let sc = &run.run.scenario;
@@ -467,7 +468,9 @@ impl Runner {
             };
             let a = &by_ff[idx].1;
             let Some(stable) = seg.stable else {
-                return Err(format!("segment {k}: no time-domain verdict"));
+                return Err(SuiteError::unsuitable(format!(
+                    "segment {k}: no time-domain verdict"
+                )));
             };
             let head = format!(
                 "seg {k} from {} s, f_ff {} Hz, time domain {}",
@@ -519,15 +522,18 @@ impl Runner {
 }
 
 /// Eigenvalues and Nyquist of the scenario's loop with feedforward `ff`.
-fn assessment(sc: &Scenario, ff: Feedforward<f64>) -> Result<Assessment, String> {
+fn assessment(sc: &Scenario, ff: Feedforward<f64>) -> Result<Assessment, SuiteError> {
     let setup = LoopSetup {
         feedforward: Some(ff),
         ..LoopSetup::default()
     };
-    assess(sc, &setup, 3).map_err(|e| format!("assessment at f_ff {} Hz: {e}", num(ff.f_ff_hz())))
+    assess(sc, &setup, 3).map_err(|source| SuiteError::Assessment {
+        f_ff_hz: ff.f_ff_hz(),
+        source,
+    })
 }
 
-fn bumpless(run: &Run, b: Bumpless, r: &mut RowResult) -> Result<(), String> {
+fn bumpless(run: &Run, b: Bumpless, r: &mut RowResult) -> Result<(), SuiteError> {
     let sc = &run.scenario;
     let t_step = sc
         .events
@@ -538,16 +544,16 @@ fn bumpless(run: &Run, b: Bumpless, r: &mut RowResult) -> Result<(), String> {
                 .any(|a| matches!(a, Action::Feedforward(_)))
         })
         .map(|ev| ev.t_s)
-        .ok_or("the scenario has no f_ff event")?;
+        .ok_or_else(|| SuiteError::unsuitable("the scenario has no f_ff event"))?;
     let ts = sc.ts_s();
     let dq = &run.trace.dq;
     let k = ticks_until(t_step, ts) as usize;
     let n = (b.window_s / ts).round() as usize;
     if k == 0 || k + n > dq.len() {
-        return Err(format!(
+        return Err(SuiteError::unsuitable(format!(
             "window [{t_step}, {t_step} + {}] s not inside the run",
             b.window_s
-        ));
+        )));
     }
     let pre = (dq.i_d[k - 1], dq.i_q[k - 1]);
     let (mut peak, mut at) = (0.0_f64, k);
@@ -588,18 +594,17 @@ fn with_feedforward(d: &Design<f64>, ff: Feedforward<f64>) -> Design<f64> {
     d
 }
 
-fn load(scenario: &str) -> Result<Scenario, String> {
-    Scenario::load(workspace::scenario(scenario)).map_err(|e| e.to_string())
+fn load(scenario: &str) -> Result<Scenario, SuiteError> {
+    Ok(Scenario::load(workspace::scenario(scenario))?)
 }
 
-fn outer_loops(sc: &Scenario, d: &Design<f64>) -> Result<OuterLoops, String> {
+fn outer_loops(sc: &Scenario, d: &Design<f64>) -> Result<OuterLoops, SuiteError> {
     let op = sc.operating_point;
-    let point =
-        OperatingPoint::solve(d, &sc.grid, op.p_r_pu, op.q_r_pu).map_err(|e| e.to_string())?;
-    OuterLoops::new(d, &point, tau_d_s(sc)).map_err(|e| e.to_string())
+    let point = OperatingPoint::solve(d, &sc.grid, op.p_r_pu, op.q_r_pu)?;
+    Ok(OuterLoops::new(d, &point, tau_d_s(sc))?)
 }
 
-fn nyquist_claim(n: &NyquistClaim, r: &mut RowResult) -> Result<(), String> {
+fn nyquist_claim(n: &NyquistClaim, r: &mut RowResult) -> Result<(), SuiteError> {
     let sc = load(n.scenario)?;
     let a = assessment(&sc, Feedforward::from_f_ff_hz(n.f_ff_hz))?;
     let ny = &a.nyquist;
@@ -648,26 +653,22 @@ fn nyquist_claim(n: &NyquistClaim, r: &mut RowResult) -> Result<(), String> {
     Ok(())
 }
 
-fn agreement(a: &Agreement, r: &mut RowResult) -> Result<(), String> {
+fn agreement(a: &Agreement, r: &mut RowResult) -> Result<(), SuiteError> {
     let sc = load(a.scenario)?;
     let setup = LoopSetup {
         feedforward: Some(Feedforward::from_f_ff_hz(a.f_ff_hz)),
         without_capacitor: true,
         ..LoopSetup::default()
     };
-    let err = |e: LoopError| e.to_string();
-    let s = setup.apply(&sc).map_err(err)?;
-    let measurement =
-        Measurement::<f32>::new(&sc, &setup, &MeasureOptions::default()).map_err(err)?;
-    let lin = Linearised::new::<f64>(&sc, &setup, &LinearisationOptions::default()).map_err(err)?;
+    let s = setup.apply(&sc)?;
+    let measurement = Measurement::<f32>::new(&sc, &setup, &MeasureOptions::default())?;
+    let lin = Linearised::new::<f64>(&sc, &setup, &LinearisationOptions::default())?;
     let outer = outer_loops(&s, &s.design)?;
     let freqs = log_space(a.f_min_hz, a.f_max_hz, a.n);
     let ts = s.ts_s();
     let tau = setup.tau_d_s(&sc);
-    let timing = |sign: f64| {
-        OuterLoops::new(&s.design, outer.operating_point(), tau + sign * 0.5 * ts)
-            .map_err(|e| e.to_string())
-    };
+    let timing =
+        |sign: f64| OuterLoops::new(&s.design, outer.operating_point(), tau + sign * 0.5 * ts);
     let (early, late) = (timing(-1.0)?, timing(1.0)?);
     // (worst relative difference to the linearised model, at f), (worst
     // ratio of the difference to the analytic model over its bound, at f,
@@ -676,7 +677,7 @@ fn agreement(a: &Agreement, r: &mut RowResult) -> Result<(), String> {
     let mut vs_an = (0.0_f64, 0.0, 0.0, 0.0);
     let mut worst_unc = 0.0_f64;
     for p in measurement.sweep(&freqs, &|| {}) {
-        let p = p.map_err(err)?;
+        let p = p?;
         let sj = s_of_hz(p.f_hz);
         let y_lin = lin.y(sj);
         let y_an = outer.y(sj);
@@ -734,11 +735,12 @@ fn y_v_matrix(d: &Design<f64>, s: Complex64) -> Option<Matrix2<Complex64>> {
     mat2::inverse(&Matrix2::new(z, -x, x, z))
 }
 
-fn worst_target_error(d: &Design<f64>, freqs: &[f64]) -> Result<(f64, f64), String> {
+fn worst_target_error(d: &Design<f64>, freqs: &[f64]) -> Result<(f64, f64), SuiteError> {
     let mut worst = (0.0_f64, 0.0);
     for &f in freqs {
         let s = s_of_hz(f);
-        let target = y_v_matrix(d, s).ok_or_else(|| format!("Y_v singular at {f} Hz"))?;
+        let target = y_v_matrix(d, s)
+            .ok_or_else(|| SuiteError::unsuitable(format!("Y_v singular at {f} Hz")))?;
         let e = (y_inner(d, 0.0, s) - target).norm() / target.norm();
         if e > worst.0 || e.is_nan() {
             worst = (e, f);
@@ -747,13 +749,13 @@ fn worst_target_error(d: &Design<f64>, freqs: &[f64]) -> Result<(f64, f64), Stri
     Ok(worst)
 }
 
-fn imc_target(t: &ImcTarget, r: &mut RowResult) -> Result<(), String> {
+fn imc_target(t: &ImcTarget, r: &mut RowResult) -> Result<(), SuiteError> {
     let sc = load(t.scenario)?;
     if sc.design.va != VaDesign::Imc {
-        return Err(format!(
+        return Err(SuiteError::unsuitable(format!(
             "{} does not use the IMC virtual admittance",
             t.scenario
-        ));
+        )));
     }
     let freqs = log_space(t.f_min_hz, t.f_max_hz, t.n);
     for &f_ff in t.f_ff_hz {
@@ -789,7 +791,7 @@ fn imc_target(t: &ImcTarget, r: &mut RowResult) -> Result<(), String> {
     Ok(())
 }
 
-fn passivity(p: &Passivity, r: &mut RowResult) -> Result<(), String> {
+fn passivity(p: &Passivity, r: &mut RowResult) -> Result<(), SuiteError> {
     let sc = load(p.scenario)?;
     let ffs: Vec<f64> = match p.f_ff {
         FfSet::List(l) => l.to_vec(),
@@ -803,10 +805,10 @@ fn passivity(p: &Passivity, r: &mut RowResult) -> Result<(), String> {
         At::GridResonanceSidebands { offset_hz } => {
             let g = &sc.grid;
             if g.c_g_f <= 0.0 {
-                return Err(format!(
+                return Err(SuiteError::unsuitable(format!(
                     "{}: the grid has no C_g, so no anti-resonance",
                     p.scenario
-                ));
+                )));
             }
             let f_res = 1.0 / (2.0 * PI * (g.l_g_h * g.c_g_f).sqrt());
             r.note(format!(
@@ -830,7 +832,7 @@ fn passivity(p: &Passivity, r: &mut RowResult) -> Result<(), String> {
         let mut extremes: Vec<(f64, f64, f64)> = Vec::new(); // (lambda, f, f_ff)
         for &f_ff in &ffs {
             let d = with_feedforward(&sc.design, Feedforward::from_f_ff_hz(f_ff));
-            let inner = InnerLoops::new(&d, tau_d_s(&sc)).map_err(|e| e.to_string())?;
+            let inner = InnerLoops::new(&d, tau_d_s(&sc))?;
             let outer = if model == "inner loops" {
                 None
             } else {

@@ -67,6 +67,7 @@
 use crate::check::{num, Bound, RowResult};
 use crate::sim::{self, Run};
 use crate::workspace;
+use crate::SuiteError;
 use plant_sim::engine::{Sample, StatusCode};
 use plant_sim::envelope;
 use plant_sim::scenario::{ticks_until, Action, Scenario};
@@ -154,10 +155,10 @@ pub fn run(case: &GridEvent, criteria: &Criteria) -> RowResult {
     let mut r = RowResult::new(case.name, case.scenario);
     let path = workspace::scenario(case.scenario);
     let result = Scenario::load(&path)
-        .map_err(|e| e.to_string())
+        .map_err(SuiteError::from)
         .and_then(|sc| run_scenario(sc, case.expect, criteria, &mut r));
     if let Err(e) = result {
-        r.error = Some(e);
+        r.error = Some(e.to_string());
     }
     r.wall = started.elapsed();
     r
@@ -443,7 +444,7 @@ pub fn run_envelope_row(name: &str, scenario: Scenario, criteria: &Criteria) -> 
     let run = match sim::run(scenario, 1) {
         Ok(run) => run,
         Err(e) => {
-            r.error = Some(e);
+            r.error = Some(e.to_string());
             return Some(r);
         }
     };
@@ -451,7 +452,7 @@ pub fn run_envelope_row(name: &str, scenario: Scenario, criteria: &Criteria) -> 
         return None;
     }
     if let Err(e) = check_run(&run, Expect::RideThroughOrRestart, criteria, &mut r) {
-        r.error = Some(e);
+        r.error = Some(e.to_string());
     }
     r.wall = started.elapsed();
     Some(r)
@@ -478,7 +479,7 @@ fn run_scenario(
     expect: Expect,
     criteria: &Criteria,
     r: &mut RowResult,
-) -> Result<(), String> {
+) -> Result<(), SuiteError> {
     let run = sim::run(scenario, 1)?;
     check_run(&run, expect, criteria, r)
 }
@@ -488,7 +489,7 @@ fn check_run(
     expect: Expect,
     criteria: &Criteria,
     r: &mut RowResult,
-) -> Result<(), String> {
+) -> Result<(), SuiteError> {
     let sc = &run.scenario;
     r.note(format!(
         "{} periods simulated in {:.2} s",
@@ -500,7 +501,7 @@ fn check_run(
         .events
         .first()
         .map(|e| e.t_s)
-        .ok_or("the scenario has no event")?;
+        .ok_or_else(|| SuiteError::unsuitable("the scenario has no event"))?;
     let t_end = sim::events_end_s(sc).unwrap_or(t_event);
     let ts = sc.ts_s();
     let k_event = ticks_until(t_event, ts) as usize;
@@ -568,7 +569,7 @@ fn trip_and_restart(
     t_event: f64,
     restart_after_s: f64,
     r: &mut RowResult,
-) -> Result<(), String> {
+) -> Result<(), SuiteError> {
     let sc = &run.scenario;
     let samples = &run.trace.samples;
     let ts = run.trace.ts_s;
@@ -702,7 +703,11 @@ fn trip_reason_checks(run: &Run, lim: &Limits, t_event: f64, r: &mut RowResult) 
 /// The scenario as it stands at `t_restart_s`: every event up to then
 /// applied to the grid, the converter and the references; later events
 /// kept, shifted to the restart; long enough to see the recovery.
-fn restart_scenario(sc: &Scenario, t_restart_s: f64, recovery_s: f64) -> Result<Scenario, String> {
+fn restart_scenario(
+    sc: &Scenario,
+    t_restart_s: f64,
+    recovery_s: f64,
+) -> Result<Scenario, SuiteError> {
     let mut s = sc.clone();
     s.events.clear();
     for ev in &sc.events {
@@ -718,14 +723,18 @@ fn restart_scenario(sc: &Scenario, t_restart_s: f64, recovery_s: f64) -> Result<
                 Action::GridVoltage { v_ll_rms_v } => s.grid.v_ll_rms_v = v_ll_rms_v,
                 Action::GridFrequency { f_hz } => s.grid.f_hz = f_hz,
                 Action::GridPhases { .. } => {
-                    return Err("a restart during an unbalanced source is not supported".into());
+                    return Err(SuiteError::unsuitable(
+                        "a restart during an unbalanced source is not supported",
+                    ));
                 }
                 Action::FrequencyRamp {
                     rocof_hz_s,
                     duration_s,
                 } => {
                     if ev.t_s + duration_s > t_restart_s {
-                        return Err("a restart during a frequency ramp is not supported".into());
+                        return Err(SuiteError::unsuitable(
+                            "a restart during a frequency ramp is not supported",
+                        ));
                     }
                     s.grid.f_hz += rocof_hz_s * duration_s;
                 }
@@ -752,7 +761,9 @@ fn restart_scenario(sc: &Scenario, t_restart_s: f64, recovery_s: f64) -> Result<
     s.settle_s = s.operating_point.ramp_s;
     s.duration_s = s.operating_point.ramp_s + recovery_s + 2.0 * OBSERVE_AFTER_S;
     if s.events.iter().any(|e| e.t_s >= s.duration_s) {
-        return Err("events after the restart fall outside its run".into());
+        return Err(SuiteError::unsuitable(
+            "events after the restart fall outside its run",
+        ));
     }
     Ok(s)
 }

@@ -2,6 +2,7 @@
 //! grid events and bad input as tables of rows, and the runners that
 //! execute them. A new case is a new row.
 //!
+//! - [`error`]: [`SuiteError`], why a row or a helper could not run.
 //! - [`check`]: a measured number against its bound, a row's result, the
 //!   printed report and the failure message that names the row and the miss.
 //! - [`claims`]: rows of the paper's claims (time-domain scenarios, Nyquist,
@@ -16,7 +17,10 @@
 
 pub mod check;
 pub mod claims;
+pub mod error;
 pub mod events;
 pub mod pil;
 pub mod sim;
 pub mod workspace;
+
+pub use error::SuiteError;

@@ -2,9 +2,10 @@
 //! firmware's `Controller<f32>` (what the Cortex-M4F runs) against the
 //! averaged plant, every control period recorded.
 
+use crate::SuiteError;
 use plant_sim::engine::summary::{summarise, Summary};
 use plant_sim::engine::trace::Trace;
-use plant_sim::engine::Engine;
+use plant_sim::engine::{Engine, EngineError};
 use plant_sim::scenario::{Action, Scenario};
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -31,20 +32,21 @@ impl Run {
 
 /// Loads `path` and runs it, keeping every `decimate`-th sample (1: all,
 /// for per-tick checks of phase currents and references).
-pub fn run_file(path: &Path, decimate: u64) -> Result<Run, String> {
-    let scenario = Scenario::load(path).map_err(|e| e.to_string())?;
+pub fn run_file(path: &Path, decimate: u64) -> Result<Run, SuiteError> {
+    let scenario = Scenario::load(path)?;
     run(scenario, decimate)
 }
 
 /// Runs `scenario` (see [`run_file`]).
-pub fn run(scenario: Scenario, decimate: u64) -> Result<Run, String> {
+pub fn run(scenario: Scenario, decimate: u64) -> Result<Run, SuiteError> {
     let started = Instant::now();
-    let mut engine =
-        Engine::<f32>::new(&scenario).map_err(|e| format!("{}: {e}", scenario.file.display()))?;
+    let at = |source: EngineError| SuiteError::Engine {
+        file: scenario.file.clone(),
+        source,
+    };
+    let mut engine = Engine::<f32>::new(&scenario).map_err(at)?;
     let mut trace = Trace::new(scenario.ts_s(), decimate, engine.ticks_total());
-    engine
-        .run(|e| trace.record(e))
-        .map_err(|e| format!("{}: {e}", scenario.file.display()))?;
+    engine.run(|e| trace.record(e)).map_err(at)?;
     Ok(Run {
         scenario,
         trace,

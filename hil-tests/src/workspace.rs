@@ -1,6 +1,7 @@
 //! Paths into the workspace (`params/`, the fixtures) and the `plant-sim`
 //! binary for end-to-end CLI checks.
 
+use crate::SuiteError;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
@@ -43,21 +44,25 @@ pub fn display(path: &Path) -> String {
 /// the binary). `cargo build` is a no-op when the binary is fresh, so the
 /// binary always matches the sources. The target directory is the one the
 /// running test lives in (`<target>/<profile>/deps/<test>`).
-pub fn plant_sim_binary() -> Result<PathBuf, String> {
-    static BIN: OnceLock<Result<PathBuf, String>> = OnceLock::new();
+pub fn plant_sim_binary() -> Result<PathBuf, SuiteError> {
+    static BIN: OnceLock<Result<PathBuf, SuiteError>> = OnceLock::new();
     BIN.get_or_init(build_plant_sim).clone()
 }
 
-fn build_plant_sim() -> Result<PathBuf, String> {
-    let exe =
-        std::env::current_exe().map_err(|e| format!("cannot find the test executable: {e}"))?;
+fn build_plant_sim() -> Result<PathBuf, SuiteError> {
+    let fail = |reason: String| SuiteError::tool("building plant-sim", reason);
+    let exe = std::env::current_exe()
+        .map_err(|e| fail(format!("cannot find the test executable: {e}")))?;
     let profile_dir = exe
         .parent()
         .and_then(Path::parent)
-        .ok_or_else(|| format!("{}: not in <target>/<profile>/deps", exe.display()))?;
-    let target_dir = profile_dir
-        .parent()
-        .ok_or_else(|| format!("{}: no target directory above it", profile_dir.display()))?;
+        .ok_or_else(|| fail(format!("{}: not in <target>/<profile>/deps", exe.display())))?;
+    let target_dir = profile_dir.parent().ok_or_else(|| {
+        fail(format!(
+            "{}: no target directory above it",
+            profile_dir.display()
+        ))
+    })?;
     let release = profile_dir.file_name().is_some_and(|n| n == "release");
     let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
     let mut cmd = Command::new(cargo);
@@ -77,21 +82,23 @@ fn build_plant_sim() -> Result<PathBuf, String> {
     } else {
         cmd.args(["--profile", "test"]);
     }
-    let out = cmd.output().map_err(|e| format!("cannot run cargo: {e}"))?;
+    let out = cmd
+        .output()
+        .map_err(|e| fail(format!("cannot run cargo: {e}")))?;
     if !out.status.success() {
-        return Err(format!(
+        return Err(fail(format!(
             "`cargo build -p plant-sim` failed ({}):\n{}",
             out.status,
             String::from_utf8_lossy(&out.stderr)
-        ));
+        )));
     }
     let bin = profile_dir.join(format!("plant-sim{}", std::env::consts::EXE_SUFFIX));
     if bin.is_file() {
         Ok(bin)
     } else {
-        Err(format!(
+        Err(fail(format!(
             "cargo built plant-sim but {} is missing",
             bin.display()
-        ))
+        )))
     }
 }
