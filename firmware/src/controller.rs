@@ -15,9 +15,12 @@
 //!    `i_t = (k_pe i_r + X - v)/(k_pe + R_f)` (`X`: the PI integrator plus the
 //!    feedforward, see [`crate::current_controller`]), is limited too, so
 //!    that the limit bounds the current for every `f_ff` (off, filtered,
-//!    unfiltered) and while the feedforward lags a sag. While limited, the
-//!    angle loop synchronises to the measured PCC voltage and the back-EMF
-//!    holds.
+//!    unfiltered) and while the feedforward lags a sag. Over each
+//!    fundamental period the largest measured phase current cuts that limit
+//!    if it exceeded `i_ref_limit` while limited ([`crate::peak_limit`]), so
+//!    that the phase peaks stay bounded under unbalanced faults. While
+//!    limited, the outer loops synchronise to the measured PCC-voltage
+//!    direction.
 //! 5. **Current loop** ([`crate::current_controller`]) with decoupling and
 //!    the feedforward `G_ff v` ([`crate::feedforward`]), limited to the
 //!    modulator's linear range `|e_r| <= V_dc / sqrt 3`.
@@ -43,6 +46,7 @@ use crate::discretise::SectionState;
 use crate::discretise::Tustin;
 use crate::feedforward::{Feedforward, FeedforwardFilter};
 use crate::params::{Design, Param, ParamError, Params, Reason};
+use crate::peak_limit::{PhasePeakLimit, PhasePeakState};
 use crate::power_loops::{PowerLoopGains, PowerLoopState};
 use crate::real::{clamp, max2, min2, sin_cos, wrap_angle, Real};
 use crate::supervisor::{ticks, Pll, PllState, Ramp, RestartBudget, Supervisor};
@@ -153,6 +157,8 @@ pub struct ControllerState<T> {
     /// Whether the last tick limited the current reference (the outer
     /// loops synchronise to the PCC voltage while it is set).
     pub current_limited: bool,
+    /// The phase-peak correction of the current limit.
+    pub peak: PhasePeakState<T>,
 }
 
 /// The grid-forming controller.
@@ -174,6 +180,7 @@ pub struct Controller<T> {
     ff: FeedforwardFilter<T>,
     pi: CurrentController<T>,
     power: PowerLoopGains<T>,
+    peak: PhasePeakLimit<T>,
     state: ControllerState<T>,
     p_r_pu: T,
     q_r_pu: T,
@@ -223,7 +230,9 @@ impl<T: Real> ControllerState<T> {
             + self.pi.integ.re
             + self.pi.integ.im
             + self.pi.err_prev.re
-            + self.pi.err_prev.im;
+            + self.pi.err_prev.im
+            + self.peak.cut
+            + self.peak.peak_a;
         sum.is_finite()
     }
 }
@@ -244,6 +253,10 @@ impl<T: Real> Controller<T> {
                 design.ts_s,
             ),
             power: design.power,
+            peak: PhasePeakLimit::new(
+                crate::peak_limit::period_ticks(design.bases.omega_rad_s, design.ts_s),
+                design.limits.i_ref_a,
+            ),
             tustin,
             design,
             state: ControllerState::default(),
@@ -564,10 +577,10 @@ impl<T: Real> Controller<T> {
         let i = park(clarke(&m.i_abc_a), rotor);
         let v = park(clarke(&m.v_abc_v), rotor);
 
-        // Outer loops. While the current is limited the angle loop
-        // synchronises to the measured PCC voltage and E holds (see
-        // `power_loops`): the converter neither winds its angle away nor
-        // stays where a phase jump left it.
+        // Outer loops. While the current is limited both loops run on the
+        // powers of the virtual source into the measured PCC-voltage
+        // direction (see `power_loops`): the converter neither winds its
+        // angle away nor stays where a phase jump left it.
         let inv_v_base = T::one() / v_base;
         let pq = self.power.tick(
             &mut self.state.power,
@@ -610,7 +623,10 @@ impl<T: Real> Controller<T> {
         // `i_r` is the VA's output unchanged.
         let v_ff = self.ff.tick(&mut self.state.ff, v);
         let i_track_raw = self.pi.tracked(&self.state.pi, i_va, v_ff, v);
-        let i_track = clamp_norm(i_track_raw, d.limits.i_ref_a);
+        // The limit, cut by the phase-peak correction under unbalance
+        // (`peak_limit`; exactly `i_ref_limit` otherwise).
+        let i_lim = d.limits.i_ref_a * self.state.peak.scale();
+        let i_track = clamp_norm(i_track_raw, i_lim);
         let track_limited = i_track != i_track_raw;
         let i_r = if track_limited {
             self.pi.reference_for(&self.state.pi, i_track, v_ff, v)
@@ -619,6 +635,7 @@ impl<T: Real> Controller<T> {
         };
         let i_limited = va_limited || track_limited;
         self.state.current_limited = i_limited;
+        self.peak.tick(&mut self.state.peak, &m.i_abc_a, i_limited);
 
         // Current loop with decoupling and feedforward, limited to the
         // modulator's linear range.

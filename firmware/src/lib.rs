@@ -13,6 +13,7 @@
 //! | [`virtual_admittance`] | `G_va`, conventional and IMC | Gvreg_conv, yv, Gvreg_prop, Gva_prop_* |
 //! | [`power_loops`] | outer PQ loops, angle, back-EMF | Fig. 1(a) |
 //! | [`controller`] | the `tick()` chain | Fig. 1(b) |
+//! | [`peak_limit`] | phase-peak correction of the current limit (unbalance) | |
 //! | [`supervisor`] | start-up PLL, reference ramp, trip and restart | |
 //! | [`params`] | Table I, Table II, validation | |
 //!
@@ -30,6 +31,7 @@ pub mod current_controller;
 pub mod discretise;
 pub mod feedforward;
 pub mod params;
+pub mod peak_limit;
 pub mod power_loops;
 pub mod real;
 #[cfg(feature = "state-vector")]
@@ -50,6 +52,7 @@ pub use params::{
     Bases, Design, Limits, Param, ParamError, Params, ParamsBuilder, Reason, SupervisorDesign,
     I_BASE_RANGE_A, MIN_POLE_TS, TABLE_I, TABLE_II_1KW, TABLE_II_5KW,
 };
+pub use peak_limit::{PhasePeakLimit, PhasePeakState};
 pub use power_loops::{PowerLoopDesign, PowerLoopGains, PowerLoopOutput, PowerLoopState};
 pub use real::{clamp, max2, min2, sin_cos, wrap_angle, Real};
 pub use supervisor::{Pll, PllState, Ramp, RestartBudget, Supervisor};

@@ -8,8 +8,9 @@
 //! E     = E_0 + k_iq int (Q_r - Q) dt                              [pu]
 //! ```
 //!
-//! While the converter is current-limited the angle loop synchronises to
-//! the measured PCC voltage and `E` holds (see [`PowerLoopGains::tick`]). Integrators are forward-Euler at `T_s`; the frequency deviation
+//! While the converter is current-limited both loops run on the powers of
+//! the virtual source into the measured PCC-voltage direction instead (see
+//! [`PowerLoopGains::tick`]). Integrators are forward-Euler at `T_s`; the frequency deviation
 //! `omega - omega_0` is clamped to `+-2 pi f_dev_max`, and `E` to
 //! `[E_min, E_max]`, by clamping the integrators (no windup).
 //!
@@ -64,8 +65,13 @@ pub struct PowerLoopGains<T> {
 }
 
 /// Below this PCC voltage \[pu\] its angle is no reference: while
-/// current-limited the angle loop then holds its frequency.
-pub const V_SYNC_MIN_PU: f64 = 0.1;
+/// current-limited the loops then hold (frequency and `E`). A limited
+/// converter makes `|Z_g| i_ref_limit` of the PCC voltage itself (0.6 pu
+/// on SCR 2, 0.12 pu on SCR 10); synchronising on that part is positive
+/// feedback (the voltage turns with the frame) and winds the frequency
+/// to its clamp. Half the nominal voltage keeps most of that self-made
+/// voltage out (`docs/ride-through.md`).
+pub const V_SYNC_MIN_PU: f64 = 0.5;
 
 /// What the outer loops are designed from, validated by
 /// [`Params::design`](crate::Params::design).
@@ -167,22 +173,24 @@ impl<T: Real> PowerLoopGains<T> {
         (v.re * i.re + v.im * i.im, v.im * i.re - v.re * i.im)
     }
 
-    /// The active power the voltage source `E + j0` behind the virtual
-    /// impedance would deliver into a 1 pu voltage in the direction of the
-    /// measured `v` \[pu\]: `P_s = Re(u conj((E - u) y_v))`, `u = v/|v|`.
+    /// The power `P_s + j Q_s` the voltage source `E + j0` behind the
+    /// virtual impedance would deliver into a 1 pu voltage in the direction
+    /// of the measured `v` \[pu\]: `P_s + j Q_s = u conj((E - u) y_v)`,
+    /// `u = v/|v|`.
     /// For an inductive `Z_v` and `u = e^{-j delta}`, `P_s = E sin(delta)/X_v`:
     /// its slope at small `delta` is the `K` of the gain rule, so the angle
     /// loop synchronising on it keeps its designed double pole at `-alpha`.
     /// `None` below [`V_SYNC_MIN_PU`].
     #[inline(always)]
-    pub fn synchronising_power(&self, v: Complex<T>, e_pu: T) -> Option<T> {
+    pub fn synchronising_power(&self, v: Complex<T>, e_pu: T) -> Option<Complex<T>> {
         let v2 = v.norm_sqr();
         let v_min = T::lit(V_SYNC_MIN_PU);
         if v2 > v_min * v_min {
-            // v2 > 0.01, so the root is positive.
+            // v2 > 0.25, so the root is positive.
             let u = v * (T::one() / v2.sqrt());
             let i_s = (Complex::new(e_pu, T::zero()) - u) * self.y_v_pu;
-            Some(u.re * i_s.re + u.im * i_s.im)
+            let (p_s, q_s) = Self::powers(u, i_s);
+            Some(Complex::new(p_s, q_s))
         } else {
             None
         }
@@ -203,8 +211,11 @@ impl<T: Real> PowerLoopGains<T> {
     /// the voltage source would have, follows phase jumps and frequency
     /// changes of the grid, and brings the converter back to the angle at
     /// which its VA current is below the limit, where limiting ends. `E`
-    /// holds (its integrator stops). With the PCC voltage below
-    /// [`V_SYNC_MIN_PU`] the frequency holds too.
+    /// runs on `Q_r - Q_s` likewise: a sag does not wind it (the voltage is
+    /// normalised to 1 pu), and an `E` that a sag without limiting wound
+    /// down to `E_min` returns to where the source delivers `Q_r`, so
+    /// limiting that its low `E` causes ends. With the PCC voltage below
+    /// [`V_SYNC_MIN_PU`] both loops hold.
     #[inline(always)]
     pub fn tick(
         &self,
@@ -224,7 +235,7 @@ impl<T: Real> PowerLoopGains<T> {
         let e = clamp(self.e0_pu + st.e_int_pu, self.e_min_pu, self.e_max_pu);
         let (e_p, e_q) = if limited {
             match self.synchronising_power(v, e) {
-                Some(p_s) => (p_r - p_s, T::zero()),
+                Some(s) => (p_r - s.re, q_r - s.im),
                 None => (T::zero(), T::zero()),
             }
         } else {
@@ -370,12 +381,16 @@ mod tests {
         for deg in [-120.0f64, -30.0, 0.0, 10.0, 45.0, 90.0, 170.0] {
             let u = Complex::from_polar(1.0, -deg.to_radians());
             // Any magnitude: only the direction counts.
-            let p = g.synchronising_power(u * 0.37, 1.1).unwrap();
+            let s = g.synchronising_power(u * 0.73, 1.1).unwrap();
             let i = (Complex::new(1.1, 0.0) - u) / z;
-            let expected = (u * i.conj()).re;
-            assert!((p - expected).abs() < 1e-12, "{deg} deg: {p} vs {expected}");
+            // P + jQ = u conj(i) in the paper's sign convention.
+            let expected = u * i.conj();
+            assert!(
+                (s - expected).norm() < 1e-12,
+                "{deg} deg: {s} vs {expected}"
+            );
         }
-        assert_eq!(g.synchronising_power(Complex::new(0.05, 0.05), 1.0), None);
+        assert_eq!(g.synchronising_power(Complex::new(0.3, 0.3), 1.0), None);
     }
 
     /// The angle `delta` between the controller frame and a stiff 1 pu grid
@@ -399,29 +414,30 @@ mod tests {
     }
 
     #[test]
-    fn while_limited_the_angle_loop_synchronises_to_the_pcc_voltage_and_e_holds() {
+    fn while_limited_the_loops_synchronise_to_the_pcc_voltage_direction() {
         let g = gains();
         for jump in [-60.0, -30.0, 30.0, 60.0] {
-            let (delta, d_omega, e) = limited_after_a_jump(0.5, jump, 2.0);
-            // Settled where the voltage source behind Z_v delivers P_r, at the
-            // grid's frequency, with E where it was.
-            let p_s = g
+            // A sagged voltage: only its direction counts.
+            let (delta, d_omega, e) = limited_after_a_jump(0.6, jump, 2.0);
+            // Settled where the voltage source behind Z_v delivers P_r and
+            // Q_r = 0 into 1 pu, at the grid's frequency.
+            let s = g
                 .synchronising_power(Complex::from_polar(1.0, -delta), e)
                 .unwrap();
-            assert!((p_s - 0.9).abs() < 1e-3, "{jump} deg: P_s = {p_s}");
+            assert!((s.re - 0.9).abs() < 1e-3, "{jump} deg: P_s = {}", s.re);
+            assert!(s.im.abs() < 1e-3, "{jump} deg: Q_s = {}", s.im);
             assert!(
                 delta.abs() < core::f64::consts::FRAC_PI_2,
                 "{jump} deg: delta = {delta}"
             );
             assert!(d_omega.abs() < 1e-2, "{jump} deg: {d_omega} rad/s off");
-            assert_eq!(e, g.e0_pu);
         }
     }
 
     #[test]
-    fn with_no_pcc_voltage_the_limited_loops_hold() {
+    fn with_too_little_pcc_voltage_the_limited_loops_hold() {
         let g = gains();
-        let (delta, d_omega, e) = limited_after_a_jump(0.05, 30.0, 0.5);
+        let (delta, d_omega, e) = limited_after_a_jump(0.45, 30.0, 0.5);
         assert_eq!(d_omega, 0.0);
         assert_eq!(e, g.e0_pu);
         assert!((delta + 30f64.to_radians()).abs() < 1e-12);

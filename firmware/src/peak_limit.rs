@@ -1,0 +1,206 @@
+//! The phase-peak limit: a per-period correction of the current limit so
+//! that the *phase* currents, not only the dq magnitude, stay within
+//! `i_ref_limit` under unbalanced faults.
+//!
+//! The current limiter bounds the tracked dq current `|i_t| <= s I_lim`
+//! (`crate::controller`, step 4). For amplitude-invariant Clarke every
+//! phase current is a projection of the space vector,
+//! `i_k = Re(i_ab e^{-j 2 pi k/3})`, so `|i_k| <= |i_ab| = |i_dq|`: a bound
+//! on the *measured* dq magnitude bounds every phase. What exceeds it under
+//! unbalance is the part the dq PI loop does not track: the negative
+//! sequence of the PCC voltage is a `2 omega` disturbance in the dq frame,
+//! which a loop of bandwidth `omega_ireg` rejects only partly, and the
+//! current overshoots `i_t` on the limit circle twice a period.
+//!
+//! Each tick the largest sampled phase current `p = max_k |i_k[n]|` is
+//! compared with the target `I_lim`; while the current is limited, a
+//! sample above it cuts the scale `s` of the limit at once, deadbeat. Over
+//! each fundamental period (`N = round(f_s / f_base)` ticks) the largest
+//! sample `P` is kept; at the end of a period the scale rises back the same
+//! way if `P` stayed within the target, and returns to 1 if the current was
+//! limited in fewer than half of the period's ticks:
+//!
+//! ```text
+//! s <- clamp(s I_lim / p, s_min, 1)    (limited tick, p > I_lim)
+//! s <- clamp(s I_lim / P, s_min, 1)    (period end, mostly limited, 0 < P <= I_lim)
+//! s <- 1                               (period end, mostly not limited)
+//! ```
+//!
+//! The excess is the loop's tracking error and scales with the limit in
+//! force, so after the cut the peaks sit on the target; the cut follows a
+//! fault within the sample that first exceeds it. Below the limit `s = 1`
+//! exactly and the control law is unchanged bit for bit
+//! (`I_lim * 1 = I_lim`). Per tick: three absolute values, compares and
+//! counters; a division only in a tick that cuts and at a period's end (by
+//! `p > I_lim > 0` or `P > 0`).
+//!
+//! ```
+//! use gfm_firmware::peak_limit::{PhasePeakLimit, PhasePeakState};
+//! let lim = PhasePeakLimit::new(80, 100.0f32);
+//! let mut st = PhasePeakState::default();
+//! // A period limited throughout, the phase peaks 25 % over the limit:
+//! for n in 0..80 {
+//!     let i = if n == 10 { [125.0, -60.0, -65.0] } else { [90.0, -45.0, -45.0] };
+//!     lim.tick(&mut st, &i, true);
+//! }
+//! assert!((st.scale() - 0.8).abs() < 1e-6);
+//! ```
+
+use crate::real::{clamp, max2, Real};
+use crate::transforms::Abc;
+
+/// Smallest scale of the limit: at most a 50 % cut, whatever was measured
+/// (a transient overshoot, not unbalance, must not starve the converter).
+pub const SCALE_MIN: f64 = 0.5;
+
+/// Ticks per fundamental period, `round(2 pi / (omega_base T_s))` (at
+/// least 1).
+pub fn period_ticks<T: Real>(omega_base_rad_s: T, ts_s: T) -> u32 {
+    let n = (T::lit(core::f64::consts::TAU) / (omega_base_rad_s * ts_s) + T::lit(0.5)).floor();
+    n.to_u32().unwrap_or(1).max(1)
+}
+
+/// Coefficients (`Copy`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PhasePeakLimit<T> {
+    /// Ticks per fundamental period (at least 1).
+    pub period_ticks: u32,
+    /// The phase-current target `I_lim` \[A\] (`i_ref_limit`).
+    pub i_lim_a: T,
+}
+
+/// State (`Clone`, not `Copy`); the default is `s = 1`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PhasePeakState<T> {
+    /// The cut `1 - s` of the current limit, in `[0, 1 - SCALE_MIN]`.
+    pub cut: T,
+    /// Largest phase current so far in this period \[A\].
+    pub peak_a: T,
+    /// Ticks of this period so far.
+    pub ticks: u32,
+    /// Of them, ticks in which the current was limited.
+    pub limited_ticks: u32,
+}
+
+impl<T: Real> PhasePeakState<T> {
+    /// The scale `s = 1 - cut` of the current limit.
+    #[inline(always)]
+    pub fn scale(&self) -> T {
+        T::one() - self.cut
+    }
+}
+
+impl<T: Real> PhasePeakLimit<T> {
+    /// `period_ticks` ticks per fundamental period (0 is read as 1),
+    /// `i_lim_a` the phase-current target \[A\].
+    pub const fn new(period_ticks: u32, i_lim_a: T) -> Self {
+        Self {
+            period_ticks: if period_ticks == 0 { 1 } else { period_ticks },
+            i_lim_a,
+        }
+    }
+
+    /// Takes this tick's measured phase currents `i_abc` \[A\] and whether
+    /// the current was limited, and updates the scale (module docs).
+    #[inline(always)]
+    pub fn tick(&self, st: &mut PhasePeakState<T>, i_abc: &Abc<T>, limited: bool) {
+        let p = max2(max2(i_abc[0].abs(), i_abc[1].abs()), i_abc[2].abs());
+        st.peak_a = max2(st.peak_a, p);
+        st.ticks += 1;
+        st.limited_ticks += u32::from(limited);
+        if limited && p > self.i_lim_a {
+            // p > i_lim > 0.
+            st.cut = self.cut_for(st, p);
+        }
+        if st.ticks >= self.period_ticks {
+            if 2 * st.limited_ticks < self.period_ticks {
+                st.cut = T::zero();
+            } else if st.peak_a > T::zero() && st.peak_a <= self.i_lim_a {
+                st.cut = self.cut_for(st, st.peak_a);
+            }
+            st.peak_a = T::zero();
+            st.ticks = 0;
+            st.limited_ticks = 0;
+        }
+    }
+
+    /// `1 - clamp(s I_lim / p, s_min, 1)`, for `p > 0`.
+    #[inline(always)]
+    fn cut_for(&self, st: &PhasePeakState<T>, p_a: T) -> T {
+        T::one() - clamp(st.scale() * self.i_lim_a / p_a, T::lit(SCALE_MIN), T::one())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn outside_limiting_the_scale_stays_exactly_one() {
+        let lim = PhasePeakLimit::new(80, 100.0f64);
+        let mut st = PhasePeakState::default();
+        for n in 0..800 {
+            // Peaks far above the target, but never limited: a transient.
+            let x = 300.0 * (n as f64 * 0.3).sin();
+            lim.tick(&mut st, &[x, -x, 0.0], false);
+            assert_eq!(st.scale(), 1.0);
+        }
+    }
+
+    #[test]
+    fn a_limited_sample_over_the_target_cuts_at_once_and_the_cut_recovers() {
+        let lim = PhasePeakLimit::new(80, 100.0f64);
+        let mut st = PhasePeakState::default();
+        // The loop overshoots the limit in force by r = 1.2 once a period.
+        let period = |st: &mut PhasePeakState<f64>, limited: bool| {
+            let mut peak = 0.0f64;
+            for n in 0..80 {
+                let i = if n == 40 {
+                    1.2 * 100.0 * st.scale()
+                } else {
+                    50.0
+                };
+                peak = peak.max(i);
+                lim.tick(st, &[i, -i / 2.0, -i / 2.0], limited);
+                if n == 40 && limited {
+                    // Cut in the tick that exceeded.
+                    assert!((st.scale() - 1.0 / 1.2).abs() < 1e-12);
+                }
+            }
+            peak
+        };
+        assert!((period(&mut st, true) - 120.0).abs() < 1e-9);
+        // From then on the peaks sit on the target and the cut holds.
+        for _ in 0..3 {
+            assert!((period(&mut st, true) - 100.0).abs() < 1e-9);
+            assert!((st.scale() - 1.0 / 1.2).abs() < 1e-12);
+        }
+        // The fault is over: the peak drops and the scale returns to 1.
+        period(&mut st, false);
+        assert_eq!(st.scale(), 1.0);
+    }
+
+    #[test]
+    fn within_the_target_the_cut_rises_back_deadbeat() {
+        let lim = PhasePeakLimit::new(10, 100.0f64);
+        let mut st = PhasePeakState {
+            cut: 0.3,
+            ..Default::default()
+        };
+        // Peaks of 80 A at s = 0.7: s rises to 0.7 * 100 / 80.
+        for _ in 0..10 {
+            lim.tick(&mut st, &[80.0, -40.0, -40.0], true);
+        }
+        assert!((st.scale() - 0.875).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_scale_is_floored() {
+        let lim = PhasePeakLimit::new(4, 100.0f64);
+        let mut st = PhasePeakState::default();
+        for _ in 0..40 {
+            lim.tick(&mut st, &[1e6, 0.0, 0.0], true);
+        }
+        assert_eq!(st.scale(), SCALE_MIN);
+    }
+}
