@@ -18,9 +18,9 @@
 //! # Ride-through ([`Expect::RideThrough`])
 //!
 //! No non-finite value; `|i_r|` never above its limit; no trip and the
-//! sampled phase currents below the trip level; with
-//! [`ENVELOPE_CRITERIA`], no pole slip (the engine's count of the
-//! source-to-frame angle passing through +-180 deg; reported otherwise); under an
+//! sampled phase currents below the trip level; no pole slip (the engine's
+//! count of the source-to-frame angle passing through +-180 deg; reported
+//! only in a row marked [`Expect::RideThroughKnownSlip`]); under an
 //! unbalanced source, the sampled phase currents at most
 //! [`Criteria::unbalanced_current_factor`] times the `|i_r|` limit from
 //! [`Criteria::unbalanced_after_s`] after the fault starts; `P` and `Q`
@@ -29,35 +29,30 @@
 //! (the recovery time is the time from the end of the event to the last
 //! period outside the band).
 //!
-//! # Ride-through or restart ([`Expect::RideThroughOrRestart`])
-//!
-//! The envelope's rule (`tests/envelope.rs`): the ride-through checks when
-//! nothing trips; after a trip, the physical reason below in numbers, and
-//! the firmware's own automatic restart within the same run (the engine
-//! keeps ticking the controller and models the blocked converter while the
-//! gates are off): `P` and `Q` back within the band with the gates on
-//! before the last 0.5 s of the run, and there to its end.
-//!
 //! # Trip and restart ([`Expect::TripAndRestart`])
 //!
 //! For an event the converter cannot ride through for a physical reason,
-//! the row asserts that reason with numbers and a clean trip and restart
-//! instead:
+//! the row asserts that reason with numbers, a clean trip and the
+//! firmware's own automatic restart within the same run (the engine keeps
+//! ticking the controller through `Waiting` and `Synchronising` and models
+//! the blocked converter while the gates are off):
 //!
 //! - the reason: between the event and the trip the modulator saturated
 //!   (the controller asked for more than `V_dc / sqrt 3`) and the PCC
 //!   voltage rose above `V_dc / sqrt 3`, so no converter voltage could hold
 //!   the current back; `|i_r|` stayed within its limit;
-//! - the trip: exactly one latched overcurrent fault, then gates blocked
-//!   (the sampled current below [`Criteria::blocked_current_pu`] from the
-//!   second period after the trip) and no other status until the end;
-//! - the restart: reset and enable after the event, on the grid as the
-//!   event left it, and `P`, `Q` back within the band, with the same
-//!   ride-through checks. The engine has no reset/enable of its controller
-//!   mid-run, so the restart is a second run from the blocked (zero
-//!   current) state on that grid, which is what `Engine::new` builds:
-//!   `reset()`, `set_angle` to the PCC voltage, `enable()`, references
-//!   ramped from zero over `operating_point.ramp_s`.
+//! - the trip: exactly one, on overcurrent, then the gates blocked (the
+//!   sampled current below [`Criteria::blocked_current_pu`] from the second
+//!   period after the trip until the supervisor enables again);
+//! - the restart: the supervisor waited, re-synchronised and enabled
+//!   (statuses seen in that order), and `P`, `Q` are back within the band
+//!   with the gates on before the last 0.5 s of the run, and there to its
+//!   end; no pole slip while the gates were on.
+//!
+//! # Ride-through or restart ([`Expect::RideThroughOrRestart`])
+//!
+//! The envelope's rule (`tests/envelope.rs`): the ride-through checks when
+//! nothing trips; after a trip, the checks of [`Expect::TripAndRestart`].
 //!
 //! Also reported (not asserted): the first-period current change (before
 //! any control action reaches the plant, the filter inductance alone sets
@@ -70,7 +65,7 @@ use crate::workspace;
 use crate::SuiteError;
 use plant_sim::engine::{Sample, StatusCode};
 use plant_sim::envelope;
-use plant_sim::scenario::{ticks_until, Action, Scenario};
+use plant_sim::scenario::{ticks_until, Scenario};
 use std::time::Instant;
 
 /// One grid event.
@@ -89,17 +84,18 @@ pub struct GridEvent {
 pub enum Expect {
     /// Ride through (see the module docs).
     RideThrough,
-    /// A clean trip for the physical reason the module docs name, then a
-    /// restart `restart_after_s` after the trip.
-    TripAndRestart {
-        /// Delay from the trip to reset + enable \[s\].
-        restart_after_s: f64,
-    },
-    /// The envelope's rule ([`Expect::RideThrough`] unless it trips; a trip
-    /// only for the physical reason of [`Expect::TripAndRestart`], and then
-    /// the firmware's own automatic restart brings `P` and `Q` back within
-    /// the same run).
+    /// A clean trip for the physical reason the module docs name, then the
+    /// firmware's automatic restart in the same run brings `P` and `Q` back.
+    TripAndRestart,
+    /// The envelope's rule ([`Expect::RideThrough`] unless it trips, and
+    /// then [`Expect::TripAndRestart`]).
     RideThroughOrRestart,
+    /// [`Expect::RideThrough`] with its pole slips reported, not asserted:
+    /// a known gap, named in `why` and in `docs/ride-through.md`.
+    RideThroughKnownSlip {
+        /// Why this row still slips.
+        why: &'static str,
+    },
 }
 
 /// The bounds every row shares.
@@ -133,10 +129,10 @@ pub const CRITERIA: Criteria = Criteria {
     blocked_current_pu: 0.05,
     unbalanced_current_factor: envelope::CRITERIA.unbalanced_current_factor,
     unbalanced_after_s: envelope::CRITERIA.unbalanced_after_s,
-    no_pole_slip: false,
+    no_pole_slip: true,
 };
 
-/// The envelope's criteria: [`CRITERIA`] plus no pole slip.
+/// The envelope's criteria: the same as [`CRITERIA`].
 pub const ENVELOPE_CRITERIA: Criteria = Criteria {
     no_pole_slip: true,
     ..CRITERIA
@@ -520,17 +516,21 @@ fn check_run(
             ride_through_checks(run, &lim, criteria, t_end, criteria.recovery_s, "", r);
             diagnostics(run, &lim, k_event, "", r);
         }
+        Expect::RideThroughKnownSlip { why } => {
+            let reported = Criteria {
+                no_pole_slip: false,
+                ..*criteria
+            };
+            ride_through_checks(run, &lim, &reported, t_end, criteria.recovery_s, "", r);
+            r.note(format!("pole slips reported, not asserted: {why}"));
+            diagnostics(run, &lim, k_event, "", r);
+        }
         Expect::RideThroughOrRestart if run.trace.fault.is_none() => {
             ride_through_checks(run, &lim, criteria, t_end, criteria.recovery_s, "", r);
             diagnostics(run, &lim, k_event, "", r);
         }
-        Expect::RideThroughOrRestart => {
-            diagnostics(run, &lim, k_event, "", r);
-            trip_reason_checks(run, &lim, t_event, r);
-            restart_in_run_checks(run, criteria, t_end, r);
-        }
-        Expect::TripAndRestart { restart_after_s } => {
-            trip_and_restart(run, &lim, criteria, t_event, restart_after_s, r)?;
+        Expect::RideThroughOrRestart | Expect::TripAndRestart => {
+            trip_and_restart(run, &lim, criteria, t_event, t_end, r);
         }
     }
     Ok(())
@@ -562,14 +562,16 @@ fn restart_in_run_checks(run: &Run, criteria: &Criteria, t_end_s: f64, r: &mut R
     );
 }
 
+/// A clean trip for its physical reason, then the firmware's restart in
+/// the same run (module docs).
 fn trip_and_restart(
     run: &Run,
     lim: &Limits,
     criteria: &Criteria,
     t_event: f64,
-    restart_after_s: f64,
+    t_end: f64,
     r: &mut RowResult,
-) -> Result<(), SuiteError> {
+) {
     let sc = &run.scenario;
     let samples = &run.trace.samples;
     let ts = run.trace.ts_s;
@@ -585,65 +587,81 @@ fn trip_and_restart(
     );
     let trip = run.trace.fault;
     r.check(
-        "overcurrent trips",
+        "overcurrent trips (the first fault)",
         f64::from(u8::from(
             matches!(trip, Some(f) if f.fault == gfm_firmware::Fault::Overcurrent),
         )),
         Bound::Equal(1.0),
         "",
     );
-    let Some(trip) = trip else {
-        return Ok(());
-    };
     let k_trip = trip_reason_checks(run, lim, t_event, r);
     let after = samples.get(k_trip..).unwrap_or(&[]);
+    let trips = after
+        .iter()
+        .zip(after.iter().skip(1))
+        .filter(|(a, b)| a.status.is_active() && matches!(b.status, StatusCode::Fault(_)))
+        .count()
+        + usize::from(trip.is_some());
+    r.check("trips in the run", trips as f64, Bound::Equal(1.0), "");
     let (i_trip, _) = peak(after.get(..1).unwrap_or(&[]), |s| i_abc_pu(s, i_base));
     r.note(format!(
         "sampled |i_abc| at the trip {} pu (trip level {} pu)",
         num(i_trip),
         num(lim.i_trip_pu)
     ));
-    // A clean trip: latched, gates blocked, the current gone.
-    let not_latched = after
+    // The supervisor: waiting, synchronising, then enabled again.
+    let k_sync = after
         .iter()
-        .filter(|s| !matches!(s.status, StatusCode::Fault(_)))
+        .position(|s| s.status == StatusCode::Synchronising);
+    let k_on = k_sync.and_then(|k| {
+        after[k..]
+            .iter()
+            .position(|s| s.status.is_active())
+            .map(|j| k + j)
+    });
+    let waited = after
+        .iter()
+        .take(k_sync.unwrap_or(0))
+        .filter(|s| matches!(s.status, StatusCode::Waiting(_)))
         .count();
     r.check(
-        "periods after the trip not in the latched fault",
-        not_latched as f64,
-        Bound::Equal(0.0),
+        "restart: periods waiting before re-synchronising",
+        waited as f64,
+        Bound::Above(0.0),
         "",
     );
-    let (i_blocked, t_blocked) = peak(after.get(2..).unwrap_or(&[]), |s| i_abc_pu(s, i_base));
+    let t_on = k_on.map_or(f64::INFINITY, |k| after[k].t_s);
+    r.check(
+        "restart: gates enabled again after synchronising, at",
+        t_on,
+        Bound::Below(sc.duration_s),
+        "s",
+    );
+    let blocked = after
+        .get(2..k_on.unwrap_or(after.len()).max(2))
+        .unwrap_or(&[]);
+    let (i_blocked, t_blocked) = peak(blocked, |s| i_abc_pu(s, i_base));
     r.check(
         format!(
-            "blocked: peak |i_abc| from 2 periods after the trip (at {} s)",
+            "blocked: peak |i_abc| from 2 periods after the trip to the restart (at {} s)",
             num(t_blocked)
         ),
         i_blocked,
         Bound::Below(criteria.blocked_current_pu),
         "pu",
     );
-    // Restart on the grid the event left.
-    let t_restart = trip.t_s + restart_after_s;
-    let restart = restart_scenario(sc, t_restart, criteria.recovery_s)?;
-    let ramp_s = restart.operating_point.ramp_s;
-    let rerun = sim::run(restart, 1)?;
-    r.note(format!(
-        "restart: reset + enable {} s after the trip, on the grid as the event left it (a second run: {} periods)",
-        num(restart_after_s),
-        rerun.trace.ticks()
-    ));
-    ride_through_checks(
-        &rerun,
-        lim,
-        criteria,
-        0.0,
-        ramp_s + criteria.recovery_s,
-        "restart: ",
-        r,
+    restart_in_run_checks(run, criteria, t_end, r);
+    r.check(
+        "pole slips (gates on)",
+        run.trace.pole_slips as f64,
+        Bound::Equal(0.0),
+        "",
     );
-    Ok(())
+    r.note(format!(
+        "restart: the supervisor waited {} ms, re-synchronised and enabled at {} s",
+        num(1e3 * waited as f64 * ts),
+        num(t_on)
+    ));
 }
 
 /// The physical reason a trip is accepted for: between the event and the
@@ -698,72 +716,4 @@ fn trip_reason_checks(run: &Run, lim: &Limits, t_event: f64, r: &mut RowResult) 
         "pu",
     );
     k_trip
-}
-
-/// The scenario as it stands at `t_restart_s`: every event up to then
-/// applied to the grid, the converter and the references; later events
-/// kept, shifted to the restart; long enough to see the recovery.
-fn restart_scenario(
-    sc: &Scenario,
-    t_restart_s: f64,
-    recovery_s: f64,
-) -> Result<Scenario, SuiteError> {
-    let mut s = sc.clone();
-    s.events.clear();
-    for ev in &sc.events {
-        if ev.t_s > t_restart_s {
-            let mut ev = ev.clone();
-            ev.t_s -= t_restart_s;
-            s.events.push(ev);
-            continue;
-        }
-        for a in &ev.actions {
-            match *a {
-                Action::PhaseJump { delta_rad } => s.grid.phase_rad += delta_rad,
-                Action::GridVoltage { v_ll_rms_v } => s.grid.v_ll_rms_v = v_ll_rms_v,
-                Action::GridFrequency { f_hz } => s.grid.f_hz = f_hz,
-                Action::GridPhases { .. } => {
-                    return Err(SuiteError::unsuitable(
-                        "a restart during an unbalanced source is not supported",
-                    ));
-                }
-                Action::FrequencyRamp {
-                    rocof_hz_s,
-                    duration_s,
-                } => {
-                    if ev.t_s + duration_s > t_restart_s {
-                        return Err(SuiteError::unsuitable(
-                            "a restart during a frequency ramp is not supported",
-                        ));
-                    }
-                    s.grid.f_hz += rocof_hz_s * duration_s;
-                }
-                Action::GridImpedance {
-                    l_g_h,
-                    r_g_ohm,
-                    c_g_f,
-                } => {
-                    s.grid.l_g_h = l_g_h;
-                    s.grid.r_g_ohm = r_g_ohm;
-                    s.grid.c_g_f = c_g_f;
-                }
-                Action::Feedforward(ff) => {
-                    s.converter.feedforward = ff;
-                    s.design.feedforward = ff;
-                }
-                Action::PowerReferences { p_r_pu, q_r_pu } => {
-                    s.operating_point.p_r_pu = p_r_pu.unwrap_or(s.operating_point.p_r_pu);
-                    s.operating_point.q_r_pu = q_r_pu.unwrap_or(s.operating_point.q_r_pu);
-                }
-            }
-        }
-    }
-    s.settle_s = s.operating_point.ramp_s;
-    s.duration_s = s.operating_point.ramp_s + recovery_s + 2.0 * OBSERVE_AFTER_S;
-    if s.events.iter().any(|e| e.t_s >= s.duration_s) {
-        return Err(SuiteError::unsuitable(
-            "events after the restart fall outside its run",
-        ));
-    }
-    Ok(s)
 }
