@@ -710,6 +710,10 @@ impl<T> crate::state_vector::StateVector<T> for ControllerState<T> {
             ff,
             pi,
             current_limited,
+            // The phase-peak correction is no continuous state: it acts
+            // only while limited, in steps (a cut in one tick, a rise at a
+            // period's end), and below the limit its cut is exactly 0.
+            peak: _,
         } = self;
         v.enter("power");
         power.visit(v);

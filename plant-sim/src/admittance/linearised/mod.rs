@@ -769,6 +769,7 @@ fn initial_guess<T: Real>(
             err_prev: Complex64::new(0.0, 0.0),
         },
         current_limited: false,
+        peak: Default::default(),
     };
     // The VA's steady state as the controller in `T` computes it.
     let v_r = Complex64::new(op.e_pu * d.bases.v_peak_v, 0.0);
