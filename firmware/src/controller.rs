@@ -45,7 +45,7 @@ use crate::current_controller::{clamp_norm, CurrentController, CurrentController
 use crate::discretise::SectionState;
 use crate::discretise::Tustin;
 use crate::feedforward::{Feedforward, FeedforwardFilter};
-use crate::params::{Design, Param, ParamError, Params, Reason};
+use crate::params::{check_power_references, Design, ParamError, Params};
 use crate::peak_limit::{PhasePeakLimit, PhasePeakState};
 use crate::power_loops::{PowerLoopGains, PowerLoopState};
 use crate::real::{clamp, max2, min2, sin_cos, wrap_angle, Real};
@@ -385,28 +385,7 @@ impl<T: Real> Controller<T> {
     /// assert_eq!(c.power_references(), (0.5, -0.1));
     /// ```
     pub fn set_power_references(&mut self, p_r_pu: T, q_r_pu: T) -> Result<(), ParamError> {
-        let check = |param, v: T| {
-            if !v.is_finite() {
-                Err(ParamError {
-                    param,
-                    value: v.to_f64_lossless(),
-                    reason: Reason::NotFinite,
-                })
-            } else if v.abs() > T::lit(2.0) {
-                Err(ParamError {
-                    param,
-                    value: v.to_f64_lossless(),
-                    reason: Reason::OutOfRange {
-                        min: -2.0,
-                        max: 2.0,
-                    },
-                })
-            } else {
-                Ok(v)
-            }
-        };
-        let p = check(Param::PRef, p_r_pu)?;
-        let q = check(Param::QRef, q_r_pu)?;
+        let (p, q) = check_power_references(p_r_pu, q_r_pu)?;
         self.target_pq_pu = Complex::new(p, q);
         Ok(())
     }
@@ -732,7 +711,7 @@ impl<T> crate::state_vector::StateVector<T> for ControllerState<T> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::params::{TABLE_I, TABLE_II_5KW};
+    use crate::params::{Param, TABLE_I, TABLE_II_5KW};
     use crate::testbench::Bench;
     use crate::virtual_admittance::VaDesign;
 

@@ -49,8 +49,8 @@ pub use discretise::{FirstOrder, Section, SectionState, Tustin};
 pub use feedforward::{Feedforward, FeedforwardFilter};
 pub use num_complex::Complex;
 pub use params::{
-    Bases, Design, Limits, Param, ParamError, Params, ParamsBuilder, Reason, SupervisorDesign,
-    I_BASE_RANGE_A, MIN_POLE_TS, TABLE_I, TABLE_II_1KW, TABLE_II_5KW,
+    check_power_references, Bases, Design, Limits, Param, ParamError, Params, ParamsBuilder,
+    Reason, SupervisorDesign, I_BASE_RANGE_A, MIN_POLE_TS, TABLE_I, TABLE_II_1KW, TABLE_II_5KW,
 };
 pub use peak_limit::{PhasePeakLimit, PhasePeakState};
 pub use power_loops::{PowerLoopDesign, PowerLoopGains, PowerLoopOutput, PowerLoopState};

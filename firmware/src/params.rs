@@ -248,6 +248,24 @@ fn below_nyquist<T: Real>(param: Param, v: T, f_s_hz: T) -> Result<T, ParamError
     }
 }
 
+/// Checks power references `P_r`, `Q_r` \[pu\] as
+/// [`Controller::set_power_references`](crate::Controller::set_power_references)
+/// does: finite, within [`Param::plausible_range`] of [`Param::PRef`] and
+/// [`Param::QRef`].
+///
+/// ```
+/// use gfm_firmware::{check_power_references, Param};
+/// assert_eq!(check_power_references(0.5_f32, -0.3), Ok((0.5, -0.3)));
+/// assert_eq!(check_power_references(0.5_f64, 3.0).unwrap_err().param, Param::QRef);
+/// ```
+pub fn check_power_references<T: Real>(p_r_pu: T, q_r_pu: T) -> Result<(T, T), ParamError> {
+    let check = |param: Param, v: T| {
+        let (min, max) = param.plausible_range();
+        within(param, v, T::lit(min), T::lit(max))
+    };
+    Ok((check(Param::PRef, p_r_pu)?, check(Param::QRef, q_r_pu)?))
+}
+
 /// Per-unit bases, SI.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Bases<T> {

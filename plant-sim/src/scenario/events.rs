@@ -168,7 +168,6 @@ pub(super) fn resolve_event(
             &format!("events[{}]", cx.index),
             ev.p_r_pu,
             ev.q_r_pu,
-            cx.converter,
         )?;
         actions.push(Action::PowerReferences {
             p_r_pu: ev.p_r_pu,

@@ -48,7 +48,7 @@ pub use overrides::{Override, OverrideError};
 use crate::plant::{FilterParams, GridParams, SensorModel, Topology};
 use converter::{check_v_dc, converter_params};
 use events::{resolve_event, EventContext};
-use gfm_firmware::{Controller, Design, Feedforward, Params};
+use gfm_firmware::{check_power_references, Design, Feedforward, Params};
 use layers::{resolve_layers, Namer};
 use spec::{GridSpec, ImpedanceSpec, ScenarioSpec};
 use std::path::{Path, PathBuf};
@@ -253,13 +253,7 @@ fn resolve(
 
     // Operating point, through the firmware's own check.
     let op = spec.operating_point;
-    check_references(
-        path,
-        "operating_point",
-        Some(op.p_r_pu),
-        Some(op.q_r_pu),
-        &converter,
-    )?;
+    check_references(path, "operating_point", Some(op.p_r_pu), Some(op.q_r_pu))?;
     if !(op.ramp_s.is_finite() && op.ramp_s >= 0.0) {
         return Err(ScenarioError::invalid(
             path,
@@ -403,19 +397,16 @@ fn check_times(s: &Scenario, why: &str) -> Result<(), ScenarioError> {
     Ok(())
 }
 
+/// The power references through the firmware's own check (the message
+/// `Controller::set_power_references` gives).
 fn check_references(
     file: &Path,
     section: &str,
     p: Option<f64>,
     q: Option<f64>,
-    converter: &Params<f64>,
 ) -> Result<(), ScenarioError> {
-    // The controller was validated already, so `new` succeeds; its own
-    // reference check gives the message.
-    let Ok(mut c) = Controller::<f64>::new(converter) else {
-        return Ok(());
-    };
-    c.set_power_references(p.unwrap_or(0.0), q.unwrap_or(0.0))
+    check_power_references(p.unwrap_or(0.0), q.unwrap_or(0.0))
+        .map(|_| ())
         .map_err(|e| {
             ScenarioError::invalid(file, format!("{section}.{}", e.param.name()), e.to_string())
         })
