@@ -56,7 +56,7 @@ pub use peak_limit::{PhasePeakLimit, PhasePeakState};
 pub use power_loops::{PowerLoopDesign, PowerLoopGains, PowerLoopOutput, PowerLoopState};
 pub use real::{clamp, max2, min2, sin_cos, wrap_angle, Real};
 pub use supervisor::{Pll, PllState, Ramp, RestartBudget, Supervisor};
-pub use transforms::{clarke, inv_clarke, inv_park, park, Abc};
+pub use transforms::{clarke, inv_clarke, inv_park, park, Abc, PEAK_PER_LL_RMS};
 pub use virtual_admittance::{
     y_v, ImcClosedForm, VaContinuous, VaDesign, VaState, VirtualAdmittance,
 };

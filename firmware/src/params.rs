@@ -394,7 +394,7 @@ impl<T: Real> Params<T> {
         }
         // The base current `(2/3) S / V_peak = sqrt(2/3) S / V_ll` must be
         // one a converter can carry: refuse the power for this voltage.
-        let sqrt_2_3 = T::lit(0.816_496_580_927_726);
+        let sqrt_2_3 = T::lit(crate::transforms::PEAK_PER_LL_RMS);
         let (i_min, i_max) = I_BASE_RANGE_A;
         let s_min = T::lit(i_min) * v_ll / sqrt_2_3;
         let s_max = T::lit(i_max) * v_ll / sqrt_2_3;

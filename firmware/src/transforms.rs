@@ -7,6 +7,10 @@
 use crate::real::Real;
 use num_complex::Complex;
 
+/// Peak phase voltage per line-line rms voltage of a balanced set,
+/// `sqrt(2/3)`: `V_peak = sqrt(2/3) V_ll,rms`.
+pub const PEAK_PER_LL_RMS: f64 = 0.816_496_580_927_726;
+
 /// Three phase quantities `[a, b, c]`.
 pub type Abc<T> = [T; 3];
 

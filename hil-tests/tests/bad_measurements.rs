@@ -136,7 +136,7 @@ fn accepted_params(u: &[f64; 22], imc: bool) -> Params<f64> {
     let nyquist = f_s / 2.0;
     let f_base = log_between(10.1, (f_s / 8.0 * 0.99).min(990.0), u[1]);
     let v_ll = log_between(10.1, 0.99e6, u[2]);
-    let v_peak = v_ll * (2.0f64 / 3.0).sqrt();
+    let v_peak = v_ll * gfm_firmware::PEAK_PER_LL_RMS;
     let s_lo = (1.01 * i_lo * 1.5 * v_peak).max(101.0);
     let s_hi = (0.99 * i_hi * 1.5 * v_peak).min(0.99e10);
     let s = log_between(s_lo, s_hi.max(s_lo), u[3]);

@@ -31,7 +31,7 @@ fn table_i(c_g_f: f64) -> Plant {
 /// One period of a 50 Hz converter voltage sampled at 4 kHz, so the state
 /// stays at its operating point however long criterion runs.
 fn e_table() -> Vec<[f64; 3]> {
-    let v = 1.05 * 400e3 * (2.0f64 / 3.0).sqrt();
+    let v = 1.05 * 400e3 * gfm_firmware::PEAK_PER_LL_RMS;
     (0..80)
         .map(|k| {
             let th = TAU * k as f64 / 80.0 + 0.1;

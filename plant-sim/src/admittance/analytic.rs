@@ -47,8 +47,7 @@ use std::fmt;
 
 const J: Complex64 = Complex64 { re: 0.0, im: 1.0 };
 const ONE: Complex64 = Complex64 { re: 1.0, im: 0.0 };
-/// Phase peak voltage per line-line rms voltage, `sqrt(2/3)`.
-const PEAK_PER_LL_RMS: f64 = 0.816_496_580_927_726;
+use gfm_firmware::PEAK_PER_LL_RMS;
 
 /// Why an analytic model or operating point could not be built.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -184,7 +184,7 @@ const IDX_E: usize = N_Z;
 type WVector = SVector<f64, N_W>;
 
 /// Phase peak voltage per line-line rms voltage, `sqrt(2/3)`.
-pub const PEAK_PER_LL_RMS: f64 = 0.816_496_580_927_726;
+pub use gfm_firmware::PEAK_PER_LL_RMS;
 
 /// Builds the continuous-time model (P1)-(P5) of the L filter `filter` and
 /// the impedance part of `grid` (the source fields are not used). Errors

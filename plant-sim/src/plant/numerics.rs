@@ -1,10 +1,6 @@
 //! Numerics of the exact discretisation and the frame helpers.
 
-use core::f64::consts::{PI, TAU};
-
 use nalgebra::{Const, DimMin, SMatrix, Vector2};
-
-const SQRT_3: f64 = 1.732_050_807_568_877_2;
 
 ///
 /// Returns `None` for a non-finite input or a singular denominator. Fixed
@@ -77,25 +73,22 @@ pub(super) fn rotation(angle_rad: f64) -> SMatrix<f64, 2, 2> {
     SMatrix::<f64, 2, 2>::new(c, -s, s, c)
 }
 
-/// Wraps an angle into (-pi, pi].
+/// Wraps an angle into `(-pi, pi]`: [`gfm_firmware::wrap_angle`] (which
+/// lands in `[-pi, pi)`) mirrored.
 pub(super) fn wrap_angle(angle_rad: f64) -> f64 {
-    let w = angle_rad.rem_euclid(TAU);
-    if w > PI {
-        w - TAU
-    } else {
-        w
-    }
+    -gfm_firmware::wrap_angle(-angle_rad)
 }
 
-/// Amplitude-invariant Clarke transform, abc to alpha-beta (zero sequence dropped).
+/// The firmware's amplitude-invariant Clarke transform
+/// ([`gfm_firmware::clarke`]), abc to alpha-beta (zero sequence dropped),
+/// as a vector of the plant's state.
 pub(super) fn clarke(abc: [f64; 3]) -> Vector2<f64> {
-    let [a, b, c] = abc;
-    Vector2::new((2.0 * a - b - c) * (1.0 / 3.0), (b - c) * (1.0 / SQRT_3))
+    let ab = gfm_firmware::clarke(&abc);
+    Vector2::new(ab.re, ab.im)
 }
 
-/// Inverse amplitude-invariant Clarke transform, alpha-beta to abc.
+/// The firmware's inverse Clarke transform ([`gfm_firmware::inv_clarke`]),
+/// alpha-beta to abc.
 pub(super) fn inverse_clarke(ab: Vector2<f64>) -> [f64; 3] {
-    let (al, be) = (ab[0], ab[1]);
-    let h = 0.5 * SQRT_3 * be;
-    [al, -0.5 * al + h, -0.5 * al - h]
+    gfm_firmware::inv_clarke(gfm_firmware::Complex::new(ab[0], ab[1]))
 }

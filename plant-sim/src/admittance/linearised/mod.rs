@@ -80,7 +80,7 @@ use gfm_firmware::{
 use nalgebra::{DMatrix, Matrix2, SMatrix};
 use num_complex::Complex64;
 use serde::Serialize;
-use std::f64::consts::{PI, TAU};
+use std::f64::consts::TAU;
 
 mod state;
 pub use state::full_state_names;
@@ -252,8 +252,10 @@ fn set_pair(x: &mut Full, at: usize, z: Complex64) {
     x[at + 1] = z.im;
 }
 
+/// An angle in `[-pi, pi)` ([`gfm_firmware::wrap_angle`]); a non-finite
+/// one unchanged.
 fn wrap(x: f64) -> f64 {
-    let w = (x + PI).rem_euclid(TAU) - PI;
+    let w = gfm_firmware::wrap_angle(x);
     if w.is_finite() {
         w
     } else {

@@ -1,5 +1,6 @@
 use super::*;
 use crate::plant::{Plant, RotatingComponent};
+use std::f64::consts::PI;
 use std::path::PathBuf;
 
 fn scenario(name: &str) -> Scenario {

@@ -423,14 +423,10 @@ fn origin_to_segment(a: Complex64, b: Complex64) -> (f64, f64) {
     ((a + ab * t).norm(), t)
 }
 
-/// Wrap an angle into `(-pi, pi]`.
+/// Wrap an angle into `(-pi, pi]`: [`gfm_firmware::wrap_angle`] (which
+/// lands in `[-pi, pi)`) mirrored.
 fn wrap_pi(x: f64) -> f64 {
-    let y = x.rem_euclid(2.0 * PI);
-    if y > PI {
-        y - 2.0 * PI
-    } else {
-        y
-    }
+    -gfm_firmware::wrap_angle(-x)
 }
 
 /// Closure of the curve at one end of the sweep, where `F ~ c (j w)^order`.
