@@ -12,25 +12,34 @@ use std::path::Path;
 /// controller parameters and the dc-link voltage \[V\], validated.
 pub fn load_converter(path: impl AsRef<Path>) -> Result<(Params<f64>, f64), ScenarioError> {
     let path = path.as_ref();
-    let spec: ConverterSpec = read_layer(path)?;
-    let (conv, origin) = resolve_layers(spec, path, "file", 0)?;
+    let (params, _, v_dc_v) = resolve_converter(read_layer(path)?, path, "", "file")?;
+    Ok((params, v_dc_v))
+}
+
+/// The converter layer `spec` of `path` (its `section`, `""` for a
+/// converter file, whose `file_key` names the file below) laid over the
+/// files it names, resolved and validated: the parameters, their design and
+/// the dc-link voltage \[V\].
+pub(super) fn resolve_converter(
+    spec: ConverterSpec,
+    path: &Path,
+    section: &'static str,
+    file_key: &str,
+) -> Result<(Params<f64>, Design<f64>, f64), ScenarioError> {
+    let (conv, origin) = resolve_layers(spec, path, file_key, 0)?;
     let namer = Namer {
         scenario: path,
-        section: "",
+        section,
         origin: &origin,
     };
     let params = converter_params(&conv, &namer)?;
     let design = params.design().map_err(|e| namer.param_error(&e))?;
     let v_dc_v = conv.v_dc_v.ok_or_else(|| namer.missing("v_dc_v"))?;
     check_v_dc(v_dc_v, &design, &namer)?;
-    Ok((params, v_dc_v))
+    Ok((params, design, v_dc_v))
 }
 
-pub(super) fn check_v_dc(
-    v_dc_v: f64,
-    design: &Design<f64>,
-    namer: &Namer<'_>,
-) -> Result<(), ScenarioError> {
+fn check_v_dc(v_dc_v: f64, design: &Design<f64>, namer: &Namer<'_>) -> Result<(), ScenarioError> {
     let (lo, hi) = (design.limits.v_dc_min_v, design.limits.v_dc_max_v);
     if v_dc_v.is_finite() && v_dc_v >= lo && v_dc_v <= hi {
         Ok(())
@@ -49,7 +58,7 @@ macro_rules! converter_params {
     (() $({ $(#[$doc:meta])* $field:ident $toml:ident $kind:ident $param:tt })*) => {
         /// The controller parameters of a resolved converter layer: every
         /// field must be set somewhere in the layers.
-        pub(super) fn converter_params(
+        fn converter_params(
             c: &ConverterSpec,
             n: &Namer<'_>,
         ) -> Result<Params<f64>, ScenarioError> {

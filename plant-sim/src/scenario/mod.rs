@@ -46,7 +46,7 @@ pub use events::{Action, Event};
 pub use overrides::{Override, OverrideError};
 
 use crate::plant::{FilterParams, GridParams, SensorModel, Topology};
-use converter::{check_v_dc, converter_params};
+use converter::resolve_converter;
 use events::{resolve_event, EventContext};
 use gfm_firmware::{check_power_references, Design, Feedforward, Params};
 use layers::{resolve_layers, Namer};
@@ -212,16 +212,8 @@ fn resolve(
         .unwrap_or_default();
 
     // Converter.
-    let (conv, conv_origin) = resolve_layers(spec.converter.0, path, "converter.file", 0)?;
-    let namer = Namer {
-        scenario: path,
-        section: "converter",
-        origin: &conv_origin,
-    };
-    let converter = converter_params(&conv, &namer)?;
-    let design = converter.design().map_err(|e| namer.param_error(&e))?;
-    let v_dc_v = conv.v_dc_v.ok_or_else(|| namer.missing("v_dc_v"))?;
-    check_v_dc(v_dc_v, &design, &namer)?;
+    let (converter, design, v_dc_v) =
+        resolve_converter(spec.converter.0, path, "converter", "converter.file")?;
 
     // Grid.
     let (mut grid_spec, grid_origin) = resolve_layers(spec.grid.0, path, "grid.file", 0)?;
