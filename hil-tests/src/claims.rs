@@ -14,7 +14,7 @@
 //! - the delay is the scenario's, `tau_d = (computation_delay_periods +
 //!   1/2) T_s` (375 us for Table I, 30 us for Table II);
 //! - "with outer loops" is [`OuterLoops`] linearised at the scenario's
-//!   `P_r`, `Q_r` on the scenario's grid ([`OperatingPoint::solve`]);
+//!   `P_r`, `Q_r` on the scenario's network ([`OperatingPoint::solve_network`]);
 //! - a feedforward cut-off given in a row replaces the scenario's after
 //!   validation, so the paper's sweep may reach `f_s/2` (2 kHz for Table I),
 //!   which the firmware itself refuses; the analytic model is continuous.
@@ -600,7 +600,7 @@ fn load(scenario: &str) -> Result<Scenario, SuiteError> {
 
 fn outer_loops(sc: &Scenario, d: &Design<f64>) -> Result<OuterLoops, SuiteError> {
     let op = sc.operating_point;
-    let point = OperatingPoint::solve(d, &sc.grid, op.p_r_pu, op.q_r_pu)?;
+    let point = OperatingPoint::solve_network(d, &sc.topology, &sc.grid, op.p_r_pu, op.q_r_pu)?;
     Ok(OuterLoops::new(d, &point, tau_d_s(sc))?)
 }
 

@@ -169,6 +169,24 @@ const EVENTS: &[GridEvent] = &[
         scenario: "events/scr2-to-scr10.toml",
         expect: RideThrough,
     },
+    // Table I with an LCL filter (C_f 0.05 pu, L_fg 0.05 pu, R_d 0.031
+    // pu; the controller measures the converter-side current and the
+    // capacitor-node voltage), no C_g.
+    GridEvent {
+        name: "LCL, SCR 18: phase jump +20 deg",
+        scenario: "events/lcl-scr18-phase-jump-plus20.toml",
+        expect: RideThrough,
+    },
+    GridEvent {
+        name: "LCL, SCR 2: sag to 0.5 pu for 300 ms",
+        scenario: "events/lcl-scr2-sag-0.5pu-300ms.toml",
+        expect: RideThrough,
+    },
+    GridEvent {
+        name: "LCL: SCR step 10 -> 2",
+        scenario: "events/lcl-scr10-to-scr2.toml",
+        expect: RideThrough,
+    },
 ];
 
 #[test]

@@ -245,6 +245,7 @@ const CLAIMS: &[Claim] = &[
         agreement("simulation and analytic model agree: Table I, IMC VA, f_ff 50 Hz", "sim-imc-ff50.toml", 50.0, 400.0),
         agreement("simulation and analytic model agree: Table II 5 kW, conventional VA, f_ff 1500 Hz", "lab-conv-ff-step.toml", 1500.0, 5000.0),
         agreement("simulation and analytic model agree: Table II 5 kW, IMC VA, f_ff 150 Hz", "lab-imc-ff150.toml", 150.0, 5000.0),
+        agreement("simulation and analytic model agree: Table I with an LCL filter, IMC VA, f_ff 50 Hz", "lcl-imc-ff50.toml", 50.0, 400.0),
         // --- Verdicts agree, per scenario ---------------------------------------
         verdicts_agree("sim-conv-ff-step.toml"),
         verdicts_agree("sim-conv-ff50.toml"),
@@ -255,6 +256,8 @@ const CLAIMS: &[Claim] = &[
         verdicts_agree("lab-conv-ff-step.toml"),
         verdicts_agree("lab-imc-ff150.toml"),
         verdicts_agree("lab-imc-ff1500.toml"),
+        verdicts_agree("lcl-conv-ff1500.toml"),
+        verdicts_agree("lcl-imc-ff50.toml"),
 ];
 
 /// The analytic rows: milliseconds each.

@@ -67,8 +67,9 @@ fn views(name: &str, setup: LoopSetup, f_hz: &[f64]) -> Views {
         .collect();
     let sa = setup.apply(&s).unwrap();
     let tau = setup.tau_d_s(&s);
-    let op = OperatingPoint::solve(
+    let op = OperatingPoint::solve_network(
         &sa.design,
+        &sa.topology,
         &sa.grid,
         sa.operating_point.p_r_pu,
         sa.operating_point.q_r_pu,
@@ -113,6 +114,8 @@ fn linearised_and_measured_admittance_agree_within_two_percent_table_i() {
         ..LoopSetup::default()
     };
     check_linearised_vs_measured("sim-conv-ff1500", setup, &f);
+    // The LCL filter: v is the capacitor-node voltage.
+    check_linearised_vs_measured("lcl-imc-ff50", LoopSetup::default(), &f);
 }
 
 #[test]
@@ -181,7 +184,12 @@ fn outer_model_error(f_hz: f64, ts_s: f64) -> f64 {
 
 #[test]
 fn analytic_outer_admittance_matches_measured_at_low_frequency() {
-    for name in ["sim-conv-ff50", "sim-imc-ff1500", "lab-imc-ff150"] {
+    for name in [
+        "sim-conv-ff50",
+        "sim-imc-ff1500",
+        "lab-imc-ff150",
+        "lcl-imc-ff50",
+    ] {
         let v = views(name, LoopSetup::default(), &log_space(2.0, 100.0, 8));
         let ts = v.lin.ts_s;
         let mut worst = 0.0f64;
@@ -211,6 +219,7 @@ fn analytic_inner_admittance_matches_measured_above_the_outer_loop_bandwidth() {
         ("sim-imc-ff50", 150.0),
         ("sim-imc-ff1500", 150.0),
         ("lab-imc-ff1500", 100.0),
+        ("lcl-imc-ff50", 150.0),
     ] {
         let ts = scenario(name).ts_s();
         let f = log_space(f_lo, 0.3 / ts, 8);

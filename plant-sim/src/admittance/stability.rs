@@ -32,6 +32,7 @@ use crate::analysis::nyquist::{
 use crate::engine::summary::{Summary, SummaryBuilder};
 use crate::engine::Engine;
 use crate::plant::network::y_grid_dq;
+use crate::plant::Topology;
 use crate::scenario::{Action, Scenario};
 use gfm_firmware::Feedforward;
 use serde::Serialize;
@@ -210,6 +211,9 @@ pub fn converter_rhp_poles(
     stiff.grid.l_g_h = 1e-3 * b.z_ohm / b.omega_rad_s;
     stiff.grid.r_g_ohm = 0.0;
     stiff.grid.c_g_f = 0.0;
+    // Y_c is the converter seen from the node it measures: a filter
+    // capacitor and grid-side inductor belong to Y_g.
+    stiff.topology = Topology::L;
     stiff.grid.v_ll_rms_v = op.v_v.norm() / 0.816_496_580_927_726;
     // The setup's changes are already in `scenario`; keep its delay.
     let setup = LoopSetup {

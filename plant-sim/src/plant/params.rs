@@ -137,7 +137,7 @@ pub struct PlantMeasurements {
     /// The voltage the controller measures, V: the PCC voltage (L filter)
     /// or the filter-capacitor node (LCL filter).
     pub v_abc_v: [f64; 3],
-    /// Grid current `i_g`, PCC into the grid, A.
+    /// Grid current `i_g`, PCC into the grid (LCL: the grid-side filter current), A.
     pub i_g_abc_a: [f64; 3],
     /// Grid source voltage `v_s`, V.
     pub v_g_abc_v: [f64; 3],

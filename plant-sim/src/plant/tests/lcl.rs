@@ -55,27 +55,9 @@ fn lcl_continuous_model_is_kirchhoffs_laws() {
 #[test]
 fn lcl_exact_step_matches_fine_rk4_damped_and_undamped() {
     for r_d in [0.0, 40.0] {
-        let mut plant = lcl_plant(r_d);
-        let grid = *plant.grid();
-        let e = arbitrary_e(PEAK_PER_LL_RMS * grid.v_ll_rms_v);
-        let n = 800;
-        let mut got = vec![network(&plant)];
-        for k in 0..n {
-            plant.step(abc(e(k as f64 * TABLE_I_TS_S)));
-            got.push(network(&plant));
-        }
-        let want = rk4(
-            plant.model(),
-            NetworkState::zeros(),
-            TABLE_I_TS_S,
-            n,
-            // The undamped 900 Hz resonance needs finer steps than the L
-            // filter for the RK4 reference's own error to stay below 1e-6.
-            128,
-            |k, _| e(k as f64 * TABLE_I_TS_S),
-            source_of(&grid),
-        );
-        let err = relative_errors(&got, &want);
+        // The undamped 900 Hz resonance needs finer steps than the L
+        // filter for the RK4 reference's own error to stay below 1e-6.
+        let err = plant_vs_rk4(lcl_plant(r_d), 800, 128);
         assert!(err.iter().all(|&x| x < 1e-6), "R_d = {r_d}: {err:?}");
     }
 }

@@ -135,20 +135,28 @@ fn arbitrary_e(v_peak: f64) -> impl Fn(f64) -> Vector2<f64> {
 }
 
 fn exact_step_vs_rk4(filter: FilterParams, grid: GridParams, ts_s: f64, n: usize) -> [f64; 3] {
-    let mut plant = Plant::new(filter, grid, ts_s).unwrap();
+    let plant = Plant::new(filter, grid, ts_s).unwrap();
+    let model = continuous_model(&filter, &grid).unwrap();
+    assert_eq!(&model, plant.model());
+    plant_vs_rk4(plant, n, 32)
+}
+
+/// `n` exact steps of `plant` from rest against an RK4 of its continuous
+/// model with `n_sub` steps per period.
+fn plant_vs_rk4(mut plant: Plant, n: usize, n_sub: usize) -> [f64; 3] {
+    let (grid, ts_s) = (*plant.grid(), plant.ts_s());
     let e = arbitrary_e(PEAK_PER_LL_RMS * grid.v_ll_rms_v);
     let mut got = vec![network(&plant)];
     for k in 0..n {
         plant.step(abc(e(k as f64 * ts_s)));
         got.push(network(&plant));
     }
-    let model = continuous_model(&filter, &grid).unwrap();
     let want = rk4(
-        &model,
+        plant.model(),
         NetworkState::zeros(),
         ts_s,
         n,
-        32,
+        n_sub,
         |k, _| e(k as f64 * ts_s),
         source_of(&grid),
     );
