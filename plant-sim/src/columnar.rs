@@ -9,13 +9,14 @@
 use crate::engine::Sample;
 use crate::output::{sample_numbers, SampleSink, CSV_COLUMNS};
 use crate::sweep::{Cell, Kind, Table};
+use parquet::basic::{ConvertedType, Repetition, Type as Physical};
 use parquet::data_type::{BoolType, ByteArray, ByteArrayType, DoubleType, Int64Type};
 use parquet::errors::ParquetError;
 use parquet::file::properties::WriterProperties;
 use parquet::file::reader::{FileReader, SerializedFileReader};
 use parquet::file::writer::SerializedFileWriter;
 use parquet::record::Field;
-use parquet::schema::parser::parse_message_type;
+use parquet::schema::types::Type as SchemaType;
 use std::fs::File;
 use std::io;
 use std::path::Path;
@@ -28,15 +29,47 @@ fn io_err(e: ParquetError) -> io::Error {
     io::Error::other(e.to_string())
 }
 
-fn writer(path: &Path, schema: &str) -> io::Result<SerializedFileWriter<File>> {
-    let schema = Arc::new(parse_message_type(schema).map_err(io_err)?);
-    let props = Arc::new(WriterProperties::builder().build());
-    SerializedFileWriter::new(File::create(path)?, schema, props).map_err(io_err)
+/// One column of a schema: name (any UTF-8, key paths with dots and
+/// brackets included), physical type, and whether it may be null.
+struct Column<'a> {
+    name: &'a str,
+    physical: Physical,
+    optional: bool,
 }
 
-/// Quotes a column name for the schema text (key paths hold dots).
-fn schema_name(name: &str) -> String {
-    name.replace(|c: char| !(c.is_ascii_alphanumeric() || c == '_'), "_")
+/// A file at `path` with the columns `columns` under the message `message`.
+/// The schema is built as types, not parsed from text, so the names are
+/// taken as they are.
+fn writer(
+    path: &Path,
+    message: &str,
+    columns: &[Column],
+) -> io::Result<SerializedFileWriter<File>> {
+    let fields = columns
+        .iter()
+        .map(|c| {
+            let b = SchemaType::primitive_type_builder(c.name, c.physical).with_repetition(
+                if c.optional {
+                    Repetition::OPTIONAL
+                } else {
+                    Repetition::REQUIRED
+                },
+            );
+            let b = if c.physical == Physical::BYTE_ARRAY {
+                b.with_converted_type(ConvertedType::UTF8)
+            } else {
+                b
+            };
+            b.build().map(Arc::new)
+        })
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(io_err)?;
+    let schema = SchemaType::group_type_builder(message)
+        .with_fields(fields)
+        .build()
+        .map_err(io_err)?;
+    let props = Arc::new(WriterProperties::builder().build());
+    SerializedFileWriter::new(File::create(path)?, Arc::new(schema), props).map_err(io_err)
 }
 
 /// A run's samples as Parquet: the [`CSV_COLUMNS`], numbers as `DOUBLE`,
@@ -51,13 +84,21 @@ impl ParquetWriter {
     /// Creates the file at `path`.
     pub fn create(path: &Path) -> io::Result<Self> {
         let n = CSV_COLUMNS.len() - 1;
-        let mut schema = String::from("message run {\n");
-        for c in &CSV_COLUMNS[..n] {
-            schema.push_str(&format!("  REQUIRED DOUBLE {c};\n"));
-        }
-        schema.push_str("  REQUIRED BYTE_ARRAY status (UTF8);\n}\n");
+        let columns: Vec<Column> = CSV_COLUMNS
+            .iter()
+            .enumerate()
+            .map(|(i, name)| Column {
+                name,
+                physical: if i < n {
+                    Physical::DOUBLE
+                } else {
+                    Physical::BYTE_ARRAY
+                },
+                optional: false,
+            })
+            .collect();
         Ok(Self {
-            file: Some(writer(path, &schema)?),
+            file: Some(writer(path, "run", &columns)?),
             numbers: vec![Vec::with_capacity(ROW_GROUP); n],
             status: Vec::with_capacity(ROW_GROUP),
         })
@@ -115,22 +156,25 @@ impl SampleSink for ParquetWriter {
 
 /// Writes a sweep's table as Parquet, every column `OPTIONAL` (an empty CSV
 /// field is a null): `INT64`, `DOUBLE`, `BOOLEAN` or a UTF-8 string. Column
-/// names are the table's with characters other than letters, digits and `_`
-/// replaced by `_` (`converter.f_ff_hz` -> `converter_f_ff_hz`).
+/// names are the CSV's, key paths as they are (`converter.f_ff_hz`,
+/// `events[1].t_s`): Parquet takes any UTF-8 name, and pandas, polars and
+/// pyarrow read them back unchanged.
 pub fn write_table(table: &Table, path: &Path) -> io::Result<()> {
-    let mut schema = String::from("message sweep {\n");
-    for (name, kind) in &table.columns {
-        let ty = match kind {
-            Kind::Int => "INT64",
-            Kind::Float => "DOUBLE",
-            Kind::Bool => "BOOLEAN",
-            Kind::Text => "BYTE_ARRAY",
-        };
-        let ann = if *kind == Kind::Text { " (UTF8)" } else { "" };
-        schema.push_str(&format!("  OPTIONAL {ty} {}{ann};\n", schema_name(name)));
-    }
-    schema.push_str("}\n");
-    let mut file = writer(path, &schema)?;
+    let columns: Vec<Column> = table
+        .columns
+        .iter()
+        .map(|(name, kind)| Column {
+            name,
+            physical: match kind {
+                Kind::Int => Physical::INT64,
+                Kind::Float => Physical::DOUBLE,
+                Kind::Bool => Physical::BOOLEAN,
+                Kind::Text => Physical::BYTE_ARRAY,
+            },
+            optional: true,
+        })
+        .collect();
+    let mut file = writer(path, "sweep", &columns)?;
     let mut rg = file.next_row_group().map_err(io_err)?;
     let mut c = 0;
     while let Some(mut col) = rg.next_column().map_err(io_err)? {
@@ -308,14 +352,22 @@ mod tests {
             columns: vec![
                 ("case".into(), Kind::Int),
                 ("grid.scr".into(), Kind::Float),
+                ("events[1].t_s".into(), Kind::Float),
                 ("eigen_stable".into(), Kind::Bool),
                 ("error".into(), Kind::Text),
             ],
             rows: vec![
-                vec![Cell::Int(0), Cell::Float(2.5), Cell::Bool(true), Cell::Null],
+                vec![
+                    Cell::Int(0),
+                    Cell::Float(2.5),
+                    Cell::Float(3.5),
+                    Cell::Bool(true),
+                    Cell::Null,
+                ],
                 vec![
                     Cell::Int(1),
                     Cell::Null,
+                    Cell::Float(4.0),
                     Cell::Null,
                     Cell::Text("no, \"x\"".into()),
                 ],
@@ -325,7 +377,7 @@ mod tests {
         write_table(&t, &path).unwrap();
         let back = read_table(&path).unwrap();
         assert_eq!(back.rows, t.rows);
-        assert_eq!(back.columns[1], ("grid_scr".into(), Kind::Float));
+        assert_eq!(back.columns, t.columns);
         let _ = std::fs::remove_file(path);
     }
 }

@@ -66,17 +66,32 @@ pub fn sample_numbers(s: &Sample) -> [f64; 23] {
     ]
 }
 
+/// Longest CSV row \[B\]: 23 numbers of at most 24 characters (`zmij`'s
+/// longest, `-1.2345678901234567e-308`), the status name, the separators.
+const CSV_ROW_MAX: usize = 23 * 25 + 64;
+
 /// Writes one CSV row of `s` (no newline handling beyond `\n`). Numbers are
 /// the shortest decimal that reads back to the same `f64` (`zmij`), `inf`,
-/// `-inf` or `NaN`.
+/// `-inf` or `NaN`. The row is put together in a buffer on the stack and
+/// written at once.
 pub fn write_csv_row(w: &mut impl Write, s: &Sample) -> io::Result<()> {
+    let mut row = [0u8; CSV_ROW_MAX];
+    let mut n = 0;
+    let mut put = |bytes: &[u8]| {
+        // Within CSV_ROW_MAX by construction; a longer status name would be
+        // cut, never overrun.
+        let end = (n + bytes.len()).min(CSV_ROW_MAX);
+        row[n..end].copy_from_slice(&bytes[..end - n]);
+        n = end;
+    };
     let mut buf = zmij::Buffer::new();
     for x in sample_numbers(s) {
-        w.write_all(buf.format(x).as_bytes())?;
-        w.write_all(b",")?;
+        put(buf.format(x).as_bytes());
+        put(b",");
     }
-    w.write_all(s.status.name().as_bytes())?;
-    w.write_all(b"\n")
+    put(s.status.name().as_bytes());
+    put(b"\n");
+    w.write_all(&row[..n])
 }
 
 /// Where the samples of a run go as it runs: a CSV or a Parquet file.
@@ -118,7 +133,84 @@ impl<W: Write> SampleSink for CsvWriter<W> {
 
 /// A CSV file at `path` for samples.
 pub fn csv_file(path: &Path) -> io::Result<CsvWriter<BufWriter<File>>> {
-    CsvWriter::new(BufWriter::with_capacity(1 << 16, File::create(path)?))
+    CsvWriter::new(BufWriter::with_capacity(1 << 20, File::create(path)?))
+}
+
+/// Samples a [`Background`] sink hands over at a time.
+const BATCH: usize = 4096;
+/// Batches in flight between the run and the writer thread.
+const BATCHES_IN_FLIGHT: usize = 4;
+
+/// A sink that formats and writes on its own thread, so the run goes on
+/// while its rows are written (on a second core). Samples go over in
+/// batches of [`BATCH`], at most [`BATCHES_IN_FLIGHT`] of them queued
+/// (about 4 MB): a writer slower than the run holds the run back rather
+/// than fill the memory. The first write error stops the writer; the run
+/// sees it at the next hand-over or at [`finish`](SampleSink::finish).
+pub struct Background {
+    batch: Vec<Sample>,
+    tx: Option<std::sync::mpsc::SyncSender<Vec<Sample>>>,
+    writer: Option<std::thread::JoinHandle<io::Result<()>>>,
+}
+
+impl Background {
+    /// Runs `sink` on a new thread.
+    pub fn spawn(mut sink: Box<dyn SampleSink + Send>) -> io::Result<Self> {
+        let (tx, rx) = std::sync::mpsc::sync_channel::<Vec<Sample>>(BATCHES_IN_FLIGHT);
+        let writer = std::thread::Builder::new()
+            .name("plant-sim writer".into())
+            .spawn(move || {
+                for batch in rx {
+                    for s in &batch {
+                        sink.write(s)?;
+                    }
+                }
+                sink.finish()
+            })?;
+        Ok(Self {
+            batch: Vec::with_capacity(BATCH),
+            tx: Some(tx),
+            writer: Some(writer),
+        })
+    }
+
+    /// Hands the batch over; on a writer that stopped, its error.
+    fn send(&mut self) -> io::Result<()> {
+        let batch = std::mem::replace(&mut self.batch, Vec::with_capacity(BATCH));
+        let sent = self.tx.as_ref().is_some_and(|tx| tx.send(batch).is_ok());
+        if sent {
+            Ok(())
+        } else {
+            self.join()
+        }
+    }
+
+    /// Closes the queue and waits for the writer.
+    fn join(&mut self) -> io::Result<()> {
+        self.tx = None;
+        match self.writer.take().map(std::thread::JoinHandle::join) {
+            Some(Ok(result)) => result,
+            Some(Err(_)) => Err(io::Error::other("the writer thread panicked")),
+            None => Err(io::Error::other("the writer has stopped")),
+        }
+    }
+}
+
+impl SampleSink for Background {
+    fn write(&mut self, s: &Sample) -> io::Result<()> {
+        self.batch.push(*s);
+        if self.batch.len() == BATCH {
+            self.send()?;
+        }
+        Ok(())
+    }
+
+    fn finish(mut self: Box<Self>) -> io::Result<()> {
+        if !self.batch.is_empty() {
+            self.send()?;
+        }
+        self.join()
+    }
 }
 
 /// Writes the trace's samples to `w` as CSV with a header row.

@@ -2,7 +2,8 @@
 //! sweep, and shards merged back into the unsharded table.
 
 use plant_sim::columnar::{merge_parquet, read_table, write_table};
-use plant_sim::sweep::{merge_csv, run_cases, Cell, Shard, Spec};
+use plant_sim::sweep::map::stability_map;
+use plant_sim::sweep::{merge_csv, run_cases, Cell, Shard, Spec, Table};
 use std::path::{Path, PathBuf};
 
 fn spec_path(name: &str) -> PathBuf {
@@ -64,6 +65,57 @@ fn four_shards_merged_are_byte_for_byte_the_unsharded_table() {
     let mut twice = parts.clone();
     twice.push(parts[0].clone());
     assert!(merge_csv(&twice, None).is_err());
+}
+
+#[test]
+fn shards_merged_and_read_back_draw_the_map_of_the_unsharded_sweep() {
+    let dir = std::env::temp_dir().join(format!("plant-sim-sweep-map-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let base = Path::new(env!("CARGO_MANIFEST_DIR")).join("../params/scenarios/sim-conv-ff50.toml");
+    let path = dir.join("map.toml");
+    std::fs::write(
+        &path,
+        format!(
+            "base = {:?}\n[[axes]]\nkey = \"converter.f_ff_hz\"\nlog = {{ from = 50.0, to = 1900.0, n = 4 }}\n\
+             [[axes]]\nkey = \"grid.scr\"\nvalues = [8.0, 18.0, 26.0]\n",
+            base.display().to_string()
+        ),
+    )
+    .unwrap();
+    let spec = Spec::load(&path).unwrap();
+    let m = spec
+        .map
+        .as_ref()
+        .expect("a two-axis numeric sweep has a map");
+    let whole = run_cases(&spec, &spec.cases(None), || {});
+    let parts: Vec<(String, String)> = (1..=3)
+        .map(|k| {
+            let cases = spec.cases(Some(Shard { k, n: 3 }));
+            (format!("shard {k}"), csv(&run_cases(&spec, &cases, || {})))
+        })
+        .collect();
+    let merged = merge_csv(&parts, Some(spec.len())).unwrap();
+    let back = Table::from_csv(&merged, spec.columns()).unwrap();
+    assert_eq!(back, whole);
+    let map = stability_map(&spec, m, &back).unwrap();
+    assert_eq!(Some(map.clone()), stability_map(&spec, m, &whole));
+    // A boundary is on it: the conventional design loses stability at high
+    // f_ff (Section III) and keeps it at 50 Hz.
+    let verdicts: Vec<bool> = map.panels[0]
+        .cells
+        .iter()
+        .flatten()
+        .filter_map(|c| c.map(|c| c.1))
+        .collect();
+    assert_eq!(verdicts.len(), 12);
+    assert!(
+        verdicts.contains(&true) && verdicts.contains(&false),
+        "{verdicts:?}"
+    );
+    // A CSV of another spec is refused, naming the header.
+    let other = Table::from_csv("case,x\n0,1\n", spec.columns()).unwrap_err();
+    assert!(other.contains("header"), "{other}");
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

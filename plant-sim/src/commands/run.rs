@@ -7,7 +7,7 @@ use plant_sim::columnar::ParquetWriter;
 use plant_sim::engine::overview::{dq_of, Overview, PlotRecord};
 use plant_sim::engine::summary::{Summary, SummaryBuilder};
 use plant_sim::engine::{Engine, EngineError};
-use plant_sim::output::{csv_file, summary_json, summary_text, SampleSink};
+use plant_sim::output::{csv_file, summary_json, summary_text, Background, SampleSink};
 use plant_sim::render::{draw_dq, full_figure, zoom_figure};
 use plant_sim::scenario::{Override, Scenario};
 use std::io::IsTerminal;
@@ -87,7 +87,7 @@ pub struct RunArgs {
 }
 
 /// Opens the time series' file.
-type OpenSink = fn(&Path) -> std::io::Result<Box<dyn SampleSink>>;
+type OpenSink = fn(&Path) -> std::io::Result<Box<dyn SampleSink + Send>>;
 
 /// The time series' file format.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -123,8 +123,8 @@ pub fn main(args: &RunArgs) -> ExitCode {
         Format::Parquet => ("parquet", |p| Ok(Box::new(ParquetWriter::create(p)?))),
     };
     let csv = args.out.join(format!("{}.{ext}", scenario.name));
-    let sink = match open(&csv) {
-        Ok(w) => w,
+    let sink = match open(&csv).and_then(Background::spawn) {
+        Ok(w) => Box::new(w),
         Err(e) => return fail(EXIT_FAILED, format!("{}: {e}", csv.display())),
     };
     let started = Instant::now();
@@ -210,9 +210,10 @@ enum RunError {
     Write(std::io::Error),
 }
 
-/// The run, streamed: every period goes to the summary accumulator, every
-/// `decimate`-th to `sink` as it is computed, and (with `--plot` only) to
-/// the bounded record of the figures. A progress bar shows on stderr once it
+/// The run, streamed: every period goes to the summary accumulator (which
+/// analyses each segment on a thread of its own when it ends), every
+/// `decimate`-th to `sink` (which writes on a thread of its own) as it is
+/// computed, and (with `--plot` only) to the bounded record of the figures. A progress bar shows on stderr once it
 /// has taken a second (only when stderr is a terminal).
 fn simulate<T: Real>(
     scenario: &Scenario,
@@ -222,7 +223,7 @@ fn simulate<T: Real>(
 ) -> Result<(Summary, Option<PlotRecord>), RunError> {
     let mut engine = Engine::<T>::new(scenario).map_err(RunError::Engine)?;
     let total = engine.ticks_total();
-    let mut summary = SummaryBuilder::new(scenario, float);
+    let mut summary = SummaryBuilder::new(scenario, float).analyse_in_background();
     if args.plot {
         summary = summary.keep_first_unstable();
     }

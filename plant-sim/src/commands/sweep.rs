@@ -6,9 +6,10 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use plant_sim::columnar::{merge_parquet, write_table};
 use plant_sim::render::draw_map;
 use plant_sim::sweep::map::stability_map;
+use plant_sim::sweep::Table;
 use plant_sim::sweep::{merge_csv, run_cases, Shard, Spec};
 use std::io::{BufWriter, IsTerminal, Write};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -105,15 +106,10 @@ pub fn main(args: &SweepArgs) -> ExitCode {
         return fail(EXIT_FAILED, format!("{}: {e}", parquet.display()));
     }
     let mut outputs = vec![csv, parquet];
-    if let (None, Some(m)) = (args.shard, &spec.map) {
-        if let Some(map) = stability_map(&spec, m, &table) {
-            for ext in ["png", "svg"] {
-                let path = args.out.join(format!("{}-map.{ext}", spec.name));
-                if let Err(e) = draw_map(&map, &path) {
-                    return fail(EXIT_FAILED, format!("{}: {e}", path.display()));
-                }
-                outputs.push(path);
-            }
+    if args.shard.is_none() {
+        match draw_stability_map(&spec, &table, &args.out) {
+            Ok(maps) => outputs.extend(maps),
+            Err(code) => return code,
         }
     }
     let unstable = table.column("eigen_stable").map_or(0, |c| {
@@ -157,6 +153,27 @@ pub fn main(args: &SweepArgs) -> ExitCode {
     ExitCode::SUCCESS
 }
 
+/// The stability map of a two-axis sweep (or one with `[map]`), as
+/// `DIR/NAME-map.png` and `.svg`; nothing for other sweeps.
+fn draw_stability_map(spec: &Spec, table: &Table, dir: &Path) -> Result<Vec<PathBuf>, ExitCode> {
+    let Some(map) = spec
+        .map
+        .as_ref()
+        .and_then(|m| stability_map(spec, m, table))
+    else {
+        return Ok(Vec::new());
+    };
+    let mut written = Vec::new();
+    for ext in ["png", "svg"] {
+        let path = dir.join(format!("{}-map.{ext}", spec.name));
+        if let Err(e) = draw_map(&map, &path) {
+            return Err(fail(EXIT_FAILED, format!("{}: {e}", path.display())));
+        }
+        written.push(path);
+    }
+    Ok(written)
+}
+
 /// The options of `plant-sim merge`.
 #[derive(Debug, clap::Args)]
 #[command(after_long_help = "\
@@ -166,7 +183,9 @@ Example:
       parts/ff-scr-map.shard-*-of-8.csv
 
 The result is byte for byte the CSV the unsharded sweep writes (and the
-same table in Parquet, when the shards' .parquet files are beside them). Exit status: 0
+same table in Parquet, when the shards' .parquet files are beside them). With
+--spec, a two-axis sweep's stability map (NAME-map.png/.svg) is drawn beside
+the merged CSV, the same map the unsharded sweep draws. Exit status: 0
 done, 1 writing failed, 2 the shards do not make one sweep (different columns,
 a case twice or missing).")]
 pub struct MergeArgs {
@@ -180,20 +199,19 @@ pub struct MergeArgs {
     pub out: PathBuf,
 
     /// The sweep spec: check that every one of its cases is there (without
-    /// it, only that none is missing below the largest).
+    /// it, only that none is missing below the largest), and draw its
+    /// stability map (two-axis sweeps, or [map] in the spec) beside --out.
     #[arg(long, value_name = "SPEC.toml")]
     pub spec: Option<PathBuf>,
 }
 
 /// Runs `merge`; returns the exit code.
 pub fn merge(args: &MergeArgs) -> ExitCode {
-    let expected = match &args.spec {
-        Some(p) => match Spec::load(p) {
-            Ok(s) => Some(s.len()),
-            Err(e) => return fail(EXIT_BAD_INPUT, e),
-        },
-        None => None,
+    let spec = match args.spec.as_deref().map(Spec::load).transpose() {
+        Ok(s) => s,
+        Err(e) => return fail(EXIT_BAD_INPUT, e),
     };
+    let expected = spec.as_ref().map(Spec::len);
     let mut texts = Vec::new();
     for p in &args.shards {
         match std::fs::read_to_string(p) {
@@ -210,10 +228,21 @@ pub fn merge(args: &MergeArgs) -> ExitCode {
             return fail(EXIT_FAILED, format!("{}: {e}", dir.display()));
         }
     }
-    if let Err(e) = std::fs::write(&args.out, merged) {
+    if let Err(e) = std::fs::write(&args.out, &merged) {
         return fail(EXIT_FAILED, format!("{}: {e}", args.out.display()));
     }
     println!("wrote {}", args.out.display());
+    if let Some(spec) = &spec {
+        let table = match Table::from_csv(&merged, spec.columns()) {
+            Ok(t) => t,
+            Err(e) => return fail(EXIT_BAD_INPUT, format!("{}: {e}", args.out.display())),
+        };
+        let dir = args.out.parent().unwrap_or(Path::new(""));
+        match draw_stability_map(spec, &table, dir) {
+            Ok(maps) => maps.iter().for_each(|p| println!("wrote {}", p.display())),
+            Err(code) => return code,
+        }
+    }
     let parquets: Vec<PathBuf> = args
         .shards
         .iter()

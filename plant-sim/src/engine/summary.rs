@@ -64,6 +64,7 @@ use crate::analysis::oscillation::{
 use crate::scenario::{ticks_until, Scenario};
 use serde::Serialize;
 use std::collections::VecDeque;
+use std::sync::Arc;
 
 /// Averaging window of the final values \[s\].
 pub const FINAL_WINDOW_S: f64 = 0.1;
@@ -235,8 +236,9 @@ struct Open {
 /// of a run as it goes, [`finish`](Self::finish) at the end. It holds the
 /// segment being recorded (at most [`segment_window_ticks`] periods) and the
 /// last [`FINAL_WINDOW_S`] of `P`, `Q`, so its memory does not grow with the
-/// run; each segment is analysed as soon as it ends.
-#[derive(Clone, Debug)]
+/// run; each segment is analysed as soon as it ends (on a thread of its own
+/// with [`analyse_in_background`](Self::analyse_in_background)).
+#[derive(Debug)]
 pub struct SummaryBuilder {
     scenario: String,
     file: String,
@@ -263,7 +265,16 @@ pub struct SummaryBuilder {
     pre_event: PreEvent,
     keep_first_unstable: bool,
     first_unstable: Option<SegmentRecord>,
+    background: bool,
+    /// Segments being analysed in the background, in order (all of them
+    /// after the ones in `segments`).
+    running: VecDeque<std::thread::JoinHandle<(Segment, Arc<DqRecord>, u64)>>,
 }
+
+/// Segment analyses that run in the background at once at most: a segment
+/// that ends while this many are still running waits for the oldest, so at
+/// most this many segment windows are held besides the one being recorded.
+pub const BACKGROUND_ANALYSES: usize = 2;
 
 /// The periods of the first unstable segment that its analysis fitted (its
 /// first [`segment_window_ticks`]), kept for a figure that zooms on the
@@ -360,7 +371,18 @@ impl SummaryBuilder {
             ticks: 0,
             keep_first_unstable: false,
             first_unstable: None,
+            background: false,
+            running: VecDeque::new(),
         }
+    }
+
+    /// Analyses each segment on a thread of its own as soon as it ends,
+    /// while the run goes on (on another core), at most
+    /// [`BACKGROUND_ANALYSES`] at once; [`finish`](Self::finish) waits for
+    /// them. The summary is the same.
+    pub fn analyse_in_background(mut self) -> Self {
+        self.background = true;
+        self
     }
 
     /// Also keeps the record of the first segment found unstable, for
@@ -518,15 +540,61 @@ impl SummaryBuilder {
             event: start.label.clone(),
             tripped,
         };
-        let segment = analyse(&open.record, span, self.ts_s, self.floor_pu);
+        let (ts_s, floor_pu, k0) = (self.ts_s, self.floor_pu, open.k0);
+        let record = Arc::new(open.record);
+        let work = move |record: Arc<DqRecord>| {
+            let segment = analyse(&record, span, ts_s, floor_pu);
+            (segment, record, k0)
+        };
+        if self.background {
+            if self.running.len() >= BACKGROUND_ANALYSES {
+                self.collect_oldest();
+            }
+            let (shared, work_there) = (Arc::clone(&record), work.clone());
+            let spawned = std::thread::Builder::new()
+                .name("plant-sim segment analysis".into())
+                .spawn(move || work_there(shared));
+            match spawned {
+                Ok(handle) => return self.running.push_back(handle),
+                // No thread to be had: analyse here, in order.
+                Err(_) => self.collect_all(),
+            }
+        }
+        let (segment, record, k0) = work(record);
+        self.analysed(segment, record, k0);
+    }
+
+    /// Waits for the oldest background analysis.
+    fn collect_oldest(&mut self) {
+        if let Some(handle) = self.running.pop_front() {
+            match handle.join() {
+                Ok((segment, record, k0)) => self.analysed(segment, record, k0),
+                // The analysis returns errors as values; a panic in it is a
+                // bug, shown where it happened.
+                Err(panic) => std::panic::resume_unwind(panic),
+            }
+        }
+    }
+
+    /// Waits for every background analysis.
+    fn collect_all(&mut self) {
+        while !self.running.is_empty() {
+            self.collect_oldest();
+        }
+    }
+
+    /// Appends the analysed `segment`, keeping its `record` (from tick `k0`)
+    /// if it is the first unstable one and that was asked for.
+    fn analysed(&mut self, segment: Segment, record: Arc<DqRecord>, k0: u64) {
         if self.keep_first_unstable
             && self.first_unstable.is_none()
             && segment.stable == Some(false)
         {
             self.first_unstable = Some(SegmentRecord {
                 segment: self.segments.len(),
-                k0: open.k0,
-                dq: open.record,
+                k0,
+                // The analysis has let go of its reference by now.
+                dq: Arc::try_unwrap(record).unwrap_or_else(|shared| (*shared).clone()),
             });
         }
         self.segments.push(segment);
@@ -565,6 +633,7 @@ impl SummaryBuilder {
                 );
             }
         }
+        self.collect_all();
         if !self.pre_event.done {
             self.judge_pre_event();
         }
@@ -714,6 +783,7 @@ pub struct RawFit {
 }
 
 /// Where a segment lies in the run, and how it ended.
+#[derive(Clone, Debug)]
 struct Span {
     t_start_s: f64,
     t_end_s: f64,

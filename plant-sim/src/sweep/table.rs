@@ -51,6 +51,63 @@ impl Table {
         self.columns.iter().position(|(n, _)| n == name)
     }
 
+    /// Reads back the CSV that [`write_csv`](Self::write_csv) wrote of a
+    /// table with the columns `columns`: the header must name them, in
+    /// order; each field is read as its column's kind (an empty field is
+    /// [`Cell::Null`]). The error names the record and the field.
+    pub fn from_csv(text: &str, columns: Vec<(String, Kind)>) -> Result<Self, String> {
+        let records = csv_records(text);
+        let Some((header, body)) = records.split_first() else {
+            return Err("empty: no header row".into());
+        };
+        let names = split_csv_record(header);
+        if names
+            .iter()
+            .map(String::as_str)
+            .ne(columns.iter().map(|(n, _)| n.as_str()))
+        {
+            return Err(format!(
+                "the header `{header}` is not the spec's columns `{}`",
+                columns
+                    .iter()
+                    .map(|(n, _)| quoted(n))
+                    .collect::<Vec<_>>()
+                    .join(",")
+            ));
+        }
+        let rows = body
+            .iter()
+            .enumerate()
+            .map(|(i, record)| {
+                let fields = split_csv_record(record);
+                if fields.len() != columns.len() {
+                    return Err(format!(
+                        "row {}: {} fields, the header has {}",
+                        i + 1,
+                        fields.len(),
+                        columns.len()
+                    ));
+                }
+                fields
+                    .into_iter()
+                    .zip(&columns)
+                    .map(|(f, (name, kind))| {
+                        let bad =
+                            || format!("row {}, column `{name}`: `{f}` is not {kind:?}", i + 1);
+                        Ok(match kind {
+                            _ if f.is_empty() => Cell::Null,
+                            Kind::Int => Cell::Int(f.parse().map_err(|_| bad())?),
+                            Kind::Float => Cell::Float(f.parse().map_err(|_| bad())?),
+                            Kind::Bool => Cell::Bool(f.parse().map_err(|_| bad())?),
+                            Kind::Text => Cell::Text(f),
+                        })
+                    })
+                    .collect()
+            })
+            .collect::<Result<_, String>>()?;
+        Ok(Self { columns, rows })
+    }
+
     /// Writes the header row.
     pub fn write_csv_header(&self, w: &mut impl Write) -> io::Result<()> {
         let names: Vec<String> = self.columns.iter().map(|(n, _)| quoted(n)).collect();
