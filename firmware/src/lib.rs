@@ -1,6 +1,8 @@
-//! `no_std` grid-forming converter control after *Internal-Model-Control-Based
-//! Virtual Admittance Emulation for Enhanced Grid-Forming Performance*
-//! (`shared/paper/imc-virtual-admittance-gfm.tex`).
+//! `no_std` grid-forming converter control after L. Stojanović, P. Sbabo,
+//! P. Mattavelli, M. Bongiorno, *Internal-Model-Control-Based Virtual
+//! Admittance Emulation for Enhanced Grid-Forming Performance*, submitted to
+//! IEEE ("the paper"; its equations and figures are cited by their LaTeX
+//! labels, mapped to figure numbers in `docs/figures.md`).
 //!
 //! One module per block of the paper's Fig. 1:
 //!

@@ -30,7 +30,8 @@ enum Command {
     /// period (tau_d = 1.5 T_s, the paper's 375 us at 4 kHz).
     ///
     /// The scenario file (TOML, see docs/scenarios.md) names a converter
-    /// parameter set (Table I or II of the paper), a grid (L_g, R_g or a
+    /// parameter set (a TOML file: params/converters/ holds the paper's
+    /// Table I and Table II; any other set is checked the same way), a grid (L_g, R_g or a
     /// short-circuit ratio, and the PCC capacitor C_g), the operating point
     /// (P_r, Q_r) and timed events: a step of the voltage-feedforward cut-off
     /// f_ff, of P_r or Q_r, of the grid voltage, phase, frequency or RoCoF, of

@@ -92,7 +92,8 @@ pub struct Assessment {
 impl Assessment {
     /// One case of `plant-sim stability --json`, starting at `from_t_s`:
     /// `{"from_t_s", "f_ff_hz", "tau_d_s", "states", "eigen": {"stable",
-    /// "max_abs_z", "f_hz", "growth_per_s", "damping", "unstable_modes"},
+    /// "max_abs_z", "f_hz", "growth_per_s", "damping", "unstable_modes",
+    /// "unstable_eigenvalues"},
     /// "eigen_f32": {...}, "modes", "nyquist", "agree"}`.
     pub fn case_json(&self, from_t_s: f64) -> serde_json::Value {
         let eig = |v: &EigenVerdict| {
@@ -103,6 +104,7 @@ impl Assessment {
                 "growth_per_s": v.dominant.growth_per_s,
                 "damping": v.dominant.damping,
                 "unstable_modes": v.unstable_modes,
+                "unstable_eigenvalues": v.unstable_eigenvalues,
             })
         };
         serde_json::json!({

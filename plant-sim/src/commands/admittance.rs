@@ -121,12 +121,14 @@ pub struct AdmittanceArgs {
     #[arg(long, value_name = "N", default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..=1_000_000))]
     pub points: u64,
 
-    /// Loop delay tau_d [s], replacing the scenario's (1.5 T_s with its
-    /// one-period computation delay). Analytic: any value >= 0, 0 = the
-    /// delay-free model. Linearised and measured: 0.5 T_s or 1.5 T_s (the
-    /// sampled loop with and without the one-period computation delay).
-    #[arg(long, value_name = "S")]
-    pub tau_d: Option<f64>,
+    /// Loop delay tau_d, replacing the scenario's (1.5 T_s with its
+    /// one-period computation delay): in seconds (0.000375) or in control
+    /// periods with the suffix Ts (1.5Ts, 0.5Ts). Analytic: any value >= 0,
+    /// 0 = the delay-free model. Linearised and measured: 0.5 T_s or 1.5 T_s
+    /// (the sampled loop without and with the one-period computation
+    /// delay), within 1 %.
+    #[arg(long, value_name = "S|NTs", value_parser = parse_tau_d)]
+    pub tau_d: Option<Delay>,
 
     /// Feedforward cut-off f_ff [Hz], replacing the scenario's (0: no
     /// feedforward, inf: unfiltered). Below f_s/2.
@@ -230,13 +232,14 @@ pub fn main(args: &AdmittanceArgs) -> ExitCode {
             );
         }
     }
-    if let (true, Some(tau)) = (sampled, args.tau_d) {
+    let tau_d = args.tau_d.map(|d| d.seconds(ts));
+    if let (true, Some(tau)) = (sampled, tau_d) {
         match LoopSetup::delay_periods_for(tau, ts) {
             Ok(n) => setup.computation_delay_periods = Some(n),
             Err(e) => return fail(EXIT_BAD_INPUT, e),
         }
     }
-    if let Some(tau) = args.tau_d {
+    if let Some(tau) = tau_d {
         if !(tau.is_finite() && tau >= 0.0) {
             return fail(
                 EXIT_BAD_INPUT,
@@ -247,14 +250,10 @@ pub fn main(args: &AdmittanceArgs) -> ExitCode {
     let f_hz = log_space(args.f_min, f_max, args.points as usize);
 
     let rows: Result<Vec<(f64, Matrix2<Complex64>)>, LoopError> = match args.method {
-        Method::Analytic => analytic_pu(
-            &scenario,
-            &setup,
-            args.loops == Loops::Outer,
-            args.tau_d,
-            &f_hz,
-        )
-        .map(|r| pu_rows(&r)),
+        Method::Analytic => {
+            analytic_pu(&scenario, &setup, args.loops == Loops::Outer, tau_d, &f_hz)
+                .map(|r| pu_rows(&r))
+        }
         Method::Linearised => {
             let opts = LinearisationOptions::default();
             let lin = if args.single {
@@ -353,4 +352,59 @@ fn measured<T: Real>(
         }
     }
     Ok(points.iter().map(|(r, _)| (r.f_hz, r.y_pu)).collect())
+}
+
+/// A loop delay as given on the command line.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Delay {
+    /// In seconds.
+    Seconds(f64),
+    /// In control periods (`1.5Ts`).
+    Periods(f64),
+}
+
+impl Delay {
+    /// The delay \[s\] at the control period `ts_s`.
+    pub fn seconds(self, ts_s: f64) -> f64 {
+        match self {
+            Self::Seconds(s) => s,
+            Self::Periods(n) => n * ts_s,
+        }
+    }
+}
+
+/// `0.000375` (seconds) or `1.5Ts` (control periods; `ts`, `T_s` too).
+fn parse_tau_d(text: &str) -> Result<Delay, String> {
+    let t = text.trim();
+    let lower = t.to_ascii_lowercase();
+    let (number, periods) = match lower
+        .strip_suffix("t_s")
+        .or_else(|| lower.strip_suffix("ts"))
+    {
+        Some(n) => (n.trim_end().trim_end_matches('*').trim_end(), true),
+        None => (lower.as_str(), false),
+    };
+    let x: f64 = number
+        .parse()
+        .map_err(|_| format!("`{t}`: give seconds (0.000375) or control periods (1.5Ts)"))?;
+    Ok(if periods {
+        Delay::Periods(x)
+    } else {
+        Delay::Seconds(x)
+    })
+}
+
+#[cfg(test)]
+mod delay_tests {
+    use super::*;
+
+    #[test]
+    fn a_delay_is_given_in_seconds_or_in_control_periods() {
+        assert_eq!(parse_tau_d("0.000375"), Ok(Delay::Seconds(0.000375)));
+        for p in ["1.5Ts", "1.5ts", "1.5 T_s", "1.5*Ts"] {
+            assert_eq!(parse_tau_d(p), Ok(Delay::Periods(1.5)), "{p}");
+        }
+        assert_eq!(Delay::Periods(1.5).seconds(250e-6), 375e-6);
+        assert!(parse_tau_d("1.5 periods").unwrap_err().contains("1.5Ts"));
+    }
 }

@@ -37,8 +37,13 @@ pub struct ReproduceArgs {
     pub out: PathBuf,
 
     /// The parameter directory holding scenarios/, converters/ and grids/.
-    #[arg(long, value_name = "DIR", default_value = "params")]
-    pub params: PathBuf,
+    /// Like every path on the command line, relative to the working
+    /// directory; the paths inside its files are relative to those files.
+    /// Default: ./params when the working directory has one (the
+    /// repository's root), else the params/ of the repository this binary
+    /// was built from.
+    #[arg(long, value_name = "DIR")]
+    pub params: Option<PathBuf>,
 
     /// A reduced, faster set (coarser curves, 7 f_ff values per sweep):
     /// the same figures and checks, for previews and tests.
@@ -89,6 +94,20 @@ fn make(id: &str, f: figures::FigureFn, inputs: &Inputs, out: &Path) -> Result<D
     })
 }
 
+/// The parameter directory: `given` (relative to the working directory),
+/// else `./params` if it holds `scenarios/`, else the repository's
+/// `params/` next to this crate.
+fn params_dir(given: Option<&Path>) -> PathBuf {
+    if let Some(p) = given {
+        return p.to_path_buf();
+    }
+    let here = PathBuf::from("params");
+    if here.join("scenarios").is_dir() {
+        return here;
+    }
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../params")
+}
+
 /// Runs the subcommand; returns the exit code.
 pub fn main(args: &ReproduceArgs) -> ExitCode {
     let started = Instant::now();
@@ -98,12 +117,13 @@ pub fn main(args: &ReproduceArgs) -> ExitCode {
         dots: args.dots.map_or(base.dots, |n| n as usize),
         sweep_values: args.sweep.map_or(base.sweep_values, |n| n as usize),
     };
-    if !args.params.join("scenarios").is_dir() {
+    let params = params_dir(args.params.as_deref());
+    if !params.join("scenarios").is_dir() {
         return fail(
             EXIT_BAD_INPUT,
             format!(
                 "{}: not a parameter directory (no scenarios/ in it); pass --params",
-                args.params.display()
+                params.display()
             ),
         );
     }
@@ -125,7 +145,7 @@ pub fn main(args: &ReproduceArgs) -> ExitCode {
         return code;
     }
     let inputs = Inputs {
-        params_dir: args.params.clone(),
+        params_dir: params,
         size,
     };
     let chosen: Vec<(&str, figures::FigureFn)> = ALL
@@ -203,5 +223,18 @@ pub fn main(args: &ReproduceArgs) -> ExitCode {
         ExitCode::from(EXIT_FAILED)
     } else {
         ExitCode::SUCCESS
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_params_default_is_found_outside_the_repository_root() {
+        // Tests run in plant-sim/, which has no params/ of its own.
+        assert!(params_dir(None).join("scenarios").is_dir());
+        let given = Path::new("somewhere/params");
+        assert_eq!(params_dir(Some(given)), given);
     }
 }

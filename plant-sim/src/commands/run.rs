@@ -100,6 +100,7 @@ pub enum Format {
 
 /// Runs the subcommand; returns the exit code.
 pub fn main(args: &RunArgs) -> ExitCode {
+    let started = Instant::now();
     let scenario = match Scenario::load_with(&args.scenario, &args.set) {
         Ok(s) => s,
         Err(e) => return fail(EXIT_BAD_INPUT, e),
@@ -127,7 +128,6 @@ pub fn main(args: &RunArgs) -> ExitCode {
         Ok(w) => Box::new(w),
         Err(e) => return fail(EXIT_FAILED, format!("{}: {e}", csv.display())),
     };
-    let started = Instant::now();
     let run = if args.double {
         simulate::<f64>(&scenario, args, sink, "f64")
     } else {
@@ -140,8 +140,6 @@ pub fn main(args: &RunArgs) -> ExitCode {
         }
         Err(RunError::Write(e)) => return fail(EXIT_FAILED, format!("{}: {e}", csv.display())),
     };
-    let simulated = started.elapsed();
-
     let mut figures = Vec::new();
     if let Some(record) = &record {
         match plot(&scenario, record, &summary, &args.out) {
@@ -150,6 +148,9 @@ pub fn main(args: &RunArgs) -> ExitCode {
         }
     }
 
+    // Everything the command did: loading, the run, the segment analysis,
+    // the time series' file and the figures.
+    let wall = started.elapsed();
     if args.json {
         let mut v = serde_json::to_value(&summary).unwrap_or_default();
         if let Some(obj) = v.as_object_mut() {
@@ -160,7 +161,7 @@ pub fn main(args: &RunArgs) -> ExitCode {
                     "figures": figures.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
                 }),
             );
-            obj.insert("wall_s".into(), serde_json::json!(simulated.as_secs_f64()));
+            obj.insert("wall_s".into(), serde_json::json!(wall.as_secs_f64()));
             println!("{v}");
         } else {
             println!("{}", summary_json(&summary));
@@ -172,9 +173,10 @@ pub fn main(args: &RunArgs) -> ExitCode {
             println!("  wrote {}", f.display());
         }
         println!(
-            "  {:.2} s wall, {:.2} million control periods per second (with recording)",
-            simulated.as_secs_f64(),
-            summary.ticks as f64 / simulated.as_secs_f64().max(1e-9) / 1e6
+            "  {:.2} s wall for the whole command (load, run, segment analysis, files, figures): \
+             {:.2} million control periods per second",
+            wall.as_secs_f64(),
+            summary.ticks as f64 / wall.as_secs_f64().max(1e-9) / 1e6
         );
     }
     ExitCode::SUCCESS

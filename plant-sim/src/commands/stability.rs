@@ -39,7 +39,7 @@ Example:
 
 --json prints one object: {\"scenario\", \"file\", \"ts_s\", \"cases\": [{\"from_t_s\",
 \"f_ff_hz\" (null: unfiltered), \"tau_d_s\", \"eigen\": {\"stable\", \"max_abs_z\", \"f_hz\",
-\"growth_per_s\", \"damping\", \"unstable_modes\"}, \"eigen_f32\": {...}, \"modes\": [...],
+\"growth_per_s\", \"damping\", \"unstable_modes\", \"unstable_eigenvalues\"}, \"eigen_f32\": {...}, \"modes\": [...],
 \"nyquist\": {\"encirclements_cw\", \"open_loop_rhp_poles\", \"closed_loop_rhp_poles\",
 \"verdict\", \"min_distance_to_critical\", \"f_closest_hz\", \"warnings\"}, \"agree\"}],
 \"time_domain\" (with --time-domain): [{\"t_start_s\", \"t_end_s\", \"f_ff_hz\", \"stable\",
@@ -236,14 +236,15 @@ pub fn main(args: &StabilityArgs) -> ExitCode {
                 a.states
             );
             println!(
-                "    eigenvalues: {} (f32: {}); max |z| = {:.6} at {:.2} Hz (dq), growth {:+.3} 1/s, damping {:+.4}; {} unstable mode(s)",
+                "    eigenvalues: {} (f32: {}); max |z| = {:.6} at {:.2} Hz (dq), growth {:+.3} 1/s, damping {:+.4}; {} unstable mode(s), {} eigenvalue(s) (a complex pair is one mode and two eigenvalues, as Z counts them)",
                 if e.stable { "stable" } else { "UNSTABLE" },
                 if a.eigen_f32.stable { "stable" } else { "UNSTABLE" },
                 e.dominant.abs_z,
                 e.dominant.f_hz,
                 e.dominant.growth_per_s,
                 e.dominant.damping,
-                e.unstable_modes
+                e.unstable_modes,
+                e.unstable_eigenvalues
             );
             for m in &a.modes {
                 println!(

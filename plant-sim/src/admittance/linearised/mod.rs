@@ -127,6 +127,15 @@ pub struct Mode {
 }
 
 impl Mode {
+    /// Eigenvalues it stands for: 2 for a complex pair, 1 for a real one.
+    pub fn eigenvalues(&self) -> usize {
+        if self.z_im > 1e-12 * self.abs_z {
+            2
+        } else {
+            1
+        }
+    }
+
     fn of(z: Complex64, ts_s: f64) -> Self {
         let z = if z.im < 0.0 { z.conj() } else { z };
         let abs_z = z.norm();
@@ -153,6 +162,10 @@ pub struct EigenVerdict {
     pub stable: bool,
     /// Modes (pairs counted once) on or outside the unit circle.
     pub unstable_modes: usize,
+    /// Eigenvalues on or outside the unit circle (a complex pair counted
+    /// twice, as the closed-loop RHP poles `Z` of the Nyquist criterion
+    /// count them).
+    pub unstable_eigenvalues: usize,
     /// The mode with the largest `|z|`.
     pub dominant: Mode,
 }
@@ -631,9 +644,11 @@ impl Linearised {
             .first()
             .copied()
             .unwrap_or(Mode::of(Complex64::new(0.0, 0.0), self.ts_s));
+        let unstable: Vec<&Mode> = modes.iter().filter(|m| m.abs_z >= 1.0).collect();
         EigenVerdict {
             stable: dominant.abs_z < 1.0,
-            unstable_modes: modes.iter().filter(|m| m.abs_z >= 1.0).count(),
+            unstable_modes: unstable.len(),
+            unstable_eigenvalues: unstable.iter().map(|m| m.eigenvalues()).sum(),
             dominant,
         }
     }

@@ -243,3 +243,10 @@ fn modes_give_back_the_s_plane_pole() {
     assert!((m.damping - 12.0 / s.norm()).abs() < 1e-12);
     assert_eq!(Mode::of((s.conj() * ts).exp(), ts), m);
 }
+
+#[test]
+fn a_complex_pair_is_one_mode_and_two_eigenvalues() {
+    let pair = Mode::of(Complex64::new(0.9, 0.5), 1e-4);
+    let real = Mode::of(Complex64::new(1.2, 0.0), 1e-4);
+    assert_eq!((pair.eigenvalues(), real.eigenvalues()), (2, 1));
+}
