@@ -30,8 +30,8 @@
 
 pub mod closed_loop;
 pub mod lockstep;
-#[path = "../pil-target/src/protocol.rs"]
-pub mod protocol;
+/// The wire protocol (the `gfm-pil-protocol` crate, which the image uses too).
+pub use gfm_pil_protocol as protocol;
 
 use gfm_firmware::{Feedforward, Measurements, Output, ParamError, Params, Status, VaDesign};
 use protocol::{Config, HostBench, Machine, ParamSet, Record, Request};

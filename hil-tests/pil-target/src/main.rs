@@ -28,12 +28,11 @@
 #![deny(unsafe_code)]
 
 mod hw;
-#[allow(dead_code)] // the host uses the encoders, the image the decoders
-mod protocol;
 
 use core::hint::black_box;
 use core::panic::PanicInfo;
 use gfm_firmware::{Controller, Feedforward, Measurements, Output};
+use gfm_pil_protocol as protocol;
 use protocol::{call, Bench, Machine, Record, Request, RECORD_BYTES};
 
 /// A tick as the harness calls it: controller, input, where to put the

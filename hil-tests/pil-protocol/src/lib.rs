@@ -1,5 +1,6 @@
 //! The PIL wire protocol, shared word for word by the image and the host
-//! (`hil-tests/src/pil.rs` includes this file).
+//! (this crate: the image `hil-tests/pil-target` and the host's
+//! `hil_tests::pil` both depend on it).
 //!
 //! Both directions are streams of 32-byte records: eight little-endian
 //! `u32` words, the first one the operation. The host writes its requests to
@@ -32,6 +33,8 @@
 //! A result is 0 for success, `1 + Param as u32` for a refused parameter and
 //! [`NOT_CONFIGURED`] before the first successful `CONFIGURE`. Without
 //! timing (`R = 0`, the default) the counts word is [`NO_TIMING`].
+
+#![no_std]
 
 use gfm_firmware::{
     Complex, Controller, Fault, Feedforward, Measurements, Output, ParamError, Params, Status,
