@@ -29,19 +29,29 @@
 //!    injection (the space-vector-equivalent choice, which gives the
 //!    `V_dc/sqrt 3` linear range), duties `0.5 + v/V_dc` clamped to `[0, 1]`.
 //!
-//! 7. **Output guard.** Every state the tick leaves behind and every output
-//!    it returns are summed; if the sum is not finite (a NaN or an infinity
-//!    anywhere, or values so large that they overflow), the tick latches
-//!    [`Fault::NonFiniteState`] and returns the safe outputs instead. The
-//!    clamps of steps 4-6 keep finite values in range, but a compare-and-select
-//!    clamp maps NaN to its lower bound, so it cannot be relied on to catch
-//!    one: the guard does.
+//! 7. **Output guard.** If `e_r` or the filtered `P`, `Q` is not finite (a
+//!    NaN or an infinity), the tick latches [`Fault::NonFiniteState`] and
+//!    returns the safe outputs instead. The clamps of steps 4-6 keep finite
+//!    values in range, but a compare-and-select clamp maps NaN to its lower
+//!    bound, so it cannot be relied on to catch one: the guard does. Those
+//!    three values suffice: with finite measurements (step 1) a non-finite
+//!    value can only come from a non-finite state, and every state reaches
+//!    `e_r` the same tick through arithmetic, which keeps a NaN or an
+//!    infinity non-finite (the VA sections, the feedforward filter while it
+//!    is used, the PI integrator and last error, the angle through `sin`,
+//!    `cos`), except the outer loops': their filter reaches `e_r` only
+//!    through the clamps of `omega` and `E`, so `P` and `Q` are checked
+//!    before them, and their clamped integrators cannot hold a NaN past one
+//!    tick (a clamp writes its bound). A feedforward filter whose output is
+//!    not used (`f_ff` off or unfiltered) may hold a NaN unseen until a
+//!    retune uses it; that tick trips. So no output with the gates on is
+//!    ever computed from a non-finite value.
 //!
 //! The run time is bounded: no data-dependent loops, no allocation, no
 //! panics (no indexing that can fail, no division by a runtime value that
 //! can be zero: `V_dc` is checked first).
 
-use crate::current_controller::{clamp_norm, CurrentController, CurrentControllerState};
+use crate::current_controller::{limit_norm, CurrentController, CurrentControllerState};
 use crate::discretise::SectionState;
 use crate::discretise::Tustin;
 use crate::feedforward::{Feedforward, FeedforwardFilter};
@@ -463,7 +473,35 @@ impl<T: Real> Controller<T> {
         &self.va
     }
 
+    /// The measurement guard: one compare per value on the normal path
+    /// (`|x| <= limit` is false for NaN and for an infinity as well as for
+    /// a value out of range), and [`Self::classify`] only when one fails.
+    #[inline(always)]
     fn check(&self, m: &Measurements<T>) -> Option<Fault> {
+        let lim = &self.design.limits;
+        let (i_max, v_max) = (lim.i_trip_a, lim.v_meas_max_v);
+        let [ia, ib, ic] = m.i_abc_a;
+        let [va, vb, vc] = m.v_abc_v;
+        // Non-short-circuit `&`: seven compares and no branch between them.
+        let ok = (ia.abs() <= i_max)
+            & (ib.abs() <= i_max)
+            & (ic.abs() <= i_max)
+            & (va.abs() <= v_max)
+            & (vb.abs() <= v_max)
+            & (vc.abs() <= v_max)
+            & (m.v_dc_v >= lim.v_dc_min_v)
+            & (m.v_dc_v <= lim.v_dc_max_v);
+        if ok {
+            None
+        } else {
+            self.classify(m)
+        }
+    }
+
+    /// Which fault a measurement that failed [`Self::check`] is, in order of
+    /// precedence: non-finite, overcurrent, voltage, dc link.
+    #[inline(never)]
+    fn classify(&self, m: &Measurements<T>) -> Option<Fault> {
         let all = [
             m.i_abc_a[0],
             m.i_abc_a[1],
@@ -605,8 +643,7 @@ impl<T: Real> Controller<T> {
         // The limit, cut by the phase-peak correction under unbalance
         // (`peak_limit`; exactly `i_ref_limit` otherwise).
         let i_lim = d.limits.i_ref_a * self.state.peak.scale();
-        let i_track = clamp_norm(i_track_raw, i_lim);
-        let track_limited = i_track != i_track_raw;
+        let (i_track, track_limited) = limit_norm(i_track_raw, i_lim);
         let i_r = if track_limited {
             self.pi.reference_for(&self.state.pi, i_track, v_ff, v)
         } else {
@@ -647,11 +684,11 @@ impl<T: Real> Controller<T> {
             i_ref_dq_a: i_track,
             i_va_dq_a: i_va,
         };
-        // Output guard (step 7): `e_r` is what the duties are made from
-        // (a NaN there would be clamped to a duty of 0, not caught by the
-        // modulator's clamp); `omega` and `E` are outputs of the outer loops.
-        let outputs = e_r.re + e_r.im + pq.omega_rad_s + pq.e_pu;
-        if !(outputs.is_finite() && self.state.is_finite()) {
+        // Output guard (step 7, module docs): `e_r`, which every state but
+        // the outer loops' reaches, and the filtered `P`, `Q`, which carry
+        // the outer loops' filter past their clamps.
+        let guarded = e_r.re + e_r.im + pq.p_pu + pq.q_pu;
+        if !guarded.is_finite() {
             self.mode = Supervisor::Latched {
                 fault: Fault::NonFiniteState,
             };

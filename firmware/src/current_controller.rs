@@ -146,8 +146,7 @@ impl<T: Real> CurrentController<T> {
         let integ = state.integ + (err + state.err_prev) * self.k_i_half_ts;
         let decoupling = Complex::new(-self.omega_l_f * i.im, self.omega_l_f * i.re);
         let e_r = err * self.k_p + integ + decoupling + v_ff;
-        let limited = e_r.norm_sqr() > e_max * e_max;
-        let e_out = clamp_norm(e_r, e_max);
+        let (e_out, limited) = limit_norm(e_r, e_max);
         state.integ = if limited {
             clamp_norm(state.integ + decoupling + v_ff, e_max) - decoupling - v_ff
         } else {
@@ -161,12 +160,18 @@ impl<T: Real> CurrentController<T> {
 /// Scales `x` onto the disc `|x| <= max` (`max >= 0`).
 #[inline(always)]
 pub fn clamp_norm<T: Real>(x: Complex<T>, max: T) -> Complex<T> {
+    limit_norm(x, max).0
+}
+
+/// [`clamp_norm`], and whether it scaled `x` (`|x| > max`).
+#[inline(always)]
+pub fn limit_norm<T: Real>(x: Complex<T>, max: T) -> (Complex<T>, bool) {
     let mag2 = x.norm_sqr();
     if mag2 > max * max {
         // mag2 > max^2 >= 0, so the root is positive.
-        x * (max / mag2.sqrt())
+        (x * (max * mag2.recip_sqrt()), true)
     } else {
-        x
+        (x, false)
     }
 }
 

@@ -149,6 +149,63 @@ impl<T: Real> Section<T> {
     }
 }
 
+/// A section with a real pole and a real residue (a first-order lag, or
+/// `1/(s + a)`) acting on a space vector: `y[n] = a y[n-1] + g (u[n] + u[n-1])`
+/// with real `a`, `g`, two multiplications per axis where [`Section`] has
+/// four. `Copy`; its state is a [`SectionState`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RealSection<T> {
+    /// Discrete pole `a`.
+    pub a: T,
+    /// Input gain `g`.
+    pub g: T,
+}
+
+impl<T: Real> Tustin<T> {
+    /// Discretises `r/(s - p)` with real `p` and `r`: the [`Section`] of
+    /// [`Self::section`] with zero imaginary parts, computed in real
+    /// arithmetic.
+    pub fn real_section(&self, p: T, r: T) -> RealSection<T> {
+        let den = self.c - p;
+        RealSection {
+            a: (self.c + p) / den,
+            g: r / den,
+        }
+    }
+}
+
+impl<T: Real> RealSection<T> {
+    /// One step: returns `y[n]` and stores `u[n]`, `y[n]`.
+    #[inline(always)]
+    pub fn tick(&self, state: &mut SectionState<T>, u: Complex<T>) -> Complex<T> {
+        let y = state.y * self.a + (u + state.u) * self.g;
+        state.u = u;
+        state.y = y;
+        y
+    }
+
+    /// The same section with complex coefficients (for analysis).
+    pub fn complex(&self) -> Section<T> {
+        Section {
+            a: Complex::new(self.a, T::zero()),
+            g: Complex::new(self.g, T::zero()),
+        }
+    }
+
+    /// Frequency response at `z`: `g (1 + z^-1)/(1 - a z^-1)`.
+    pub fn eval_z(&self, z: Complex<T>) -> Complex<T> {
+        self.complex().eval_z(z)
+    }
+
+    /// The steady-state state for a constant input `u` (`y = H(1) u`).
+    pub fn steady_state(&self, u: Complex<T>) -> SectionState<T> {
+        SectionState {
+            u,
+            y: u * (self.g * T::lit(2.0) / (T::one() - self.a)),
+        }
+    }
+}
+
 /// Evaluates a real polynomial, coefficients highest power first, at `s`.
 pub fn polyval<T: Real>(coeffs: &[T], s: Complex<T>) -> Complex<T> {
     let mut acc = Complex::new(T::zero(), T::zero());

@@ -9,7 +9,7 @@
 //! is the filtered voltage itself, so changing `f_ff` while running is
 //! bumpless.
 
-use crate::discretise::{FirstOrder, Section, SectionState, Tustin};
+use crate::discretise::{FirstOrder, RealSection, SectionState, Tustin};
 use crate::real::Real;
 use num_complex::Complex;
 
@@ -76,7 +76,7 @@ impl<T: Real> Feedforward<T> {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FeedforwardFilter<T> {
     pub(crate) mode: Feedforward<T>,
-    pub(crate) section: Section<T>,
+    pub(crate) section: RealSection<T>,
 }
 
 impl<T: Real> FeedforwardFilter<T> {
@@ -89,7 +89,7 @@ impl<T: Real> FeedforwardFilter<T> {
         };
         Self {
             mode,
-            section: tustin.section(FirstOrder::lag(omega)),
+            section: tustin.real_section(-omega, omega),
         }
     }
 

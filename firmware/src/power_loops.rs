@@ -30,7 +30,7 @@
 //! The grid impedance adds to `Z_v` and slows both loops somewhat on weak
 //! grids; that is the conservative side.
 
-use crate::discretise::{FirstOrder, Section, SectionState, Tustin};
+use crate::discretise::{RealSection, SectionState, Tustin};
 use crate::real::{clamp, wrap_angle, Real};
 use num_complex::Complex;
 
@@ -58,7 +58,7 @@ pub struct PowerLoopGains<T> {
     /// Sample period \[s\].
     pub ts_s: T,
     /// Optional low-pass on P and Q (`None`: unfiltered).
-    pub filter: Option<Section<T>>,
+    pub filter: Option<RealSection<T>>,
     /// The virtual admittance at `omega_base`, `1 / (R_v + j X_v)` \[pu\]:
     /// the power-angle curve the angle loop follows while current-limited.
     pub y_v_pu: Complex<T>,
@@ -117,7 +117,8 @@ impl<T: Real> PowerLoopGains<T> {
         let z2 = r_v_pu * r_v_pu + l_v_pu * l_v_pu;
         let k = e0_pu * l_v_pu / z2;
         let filter = if f_filter_hz > T::zero() {
-            Some(Tustin::new(ts_s).section(FirstOrder::lag(T::lit(2.0) * T::PI() * f_filter_hz)))
+            let w = T::lit(2.0) * T::PI() * f_filter_hz;
+            Some(Tustin::new(ts_s).real_section(-w, w))
         } else {
             None
         };
@@ -187,7 +188,7 @@ impl<T: Real> PowerLoopGains<T> {
         let v_min = T::lit(V_SYNC_MIN_PU);
         if v2 > v_min * v_min {
             // v2 > 0.25, so the root is positive.
-            let u = v * (T::one() / v2.sqrt());
+            let u = v * v2.recip_sqrt();
             let i_s = (Complex::new(e_pu, T::zero()) - u) * self.y_v_pu;
             let (p_s, q_s) = Self::powers(u, i_s);
             Some(Complex::new(p_s, q_s))

@@ -19,9 +19,27 @@ pub trait Real: Float + FloatConst + Debug + Default + Send + Sync + 'static {
     const SIN_TAYLOR: [Self; 8];
     /// Taylor coefficients of `cos(r)` in `r^2`, in this type.
     const COS_TAYLOR: [Self; 8];
+    /// How many of [`Self::SIN_TAYLOR`] and [`Self::COS_TAYLOR`] [`sin_cos`]
+    /// evaluates: enough that the first term left out is below half an ulp
+    /// of this type at `|r| = pi/4`.
+    const SIN_COS_TERMS: usize;
     /// Converts a literal or design value given in `f64` (exact for `f64`,
     /// rounded to nearest for `f32`).
     fn lit(x: f64) -> Self;
+    /// `floor(self)` as an integer, for `|self| < 2^31` (saturating beyond,
+    /// 0 for NaN): a conversion and a compare, where `Float::floor` is a
+    /// library call on the Cortex-M4F (FPv4 has no rounding instruction).
+    fn floor_i32(self) -> i32;
+    /// `k` in this type (rounded to nearest; exact for `|k| <= 2^24`).
+    fn of_i32(k: i32) -> Self;
+    /// `1 / sqrt(self)` for `self > 0`.
+    ///
+    /// `f32`: a bit-level first guess refined by three Newton steps
+    /// `y <- y (3/2 - (x/2) y^2)` in plain arithmetic (about 16
+    /// instructions on the Cortex-M4F, where `sqrt` is a 51-instruction
+    /// software routine and a division follows it), within 2 ulp of the
+    /// true value, and bit-identical on every target. `f64`: `1 / sqrt`.
+    fn recip_sqrt(self) -> Self;
     /// Converts to `f64` (exact), for error reports and telemetry.
     fn to_f64_lossless(self) -> f64;
 }
@@ -39,9 +57,32 @@ const fn to_f32(x: [f64; 8]) -> [f32; 8] {
 impl Real for f32 {
     const SIN_TAYLOR: [f32; 8] = to_f32(SIN_TAYLOR);
     const COS_TAYLOR: [f32; 8] = to_f32(COS_TAYLOR);
+    // (pi/4)^11/11! = 1.6e-8 and (pi/4)^10/10! = 2.5e-8, below half an ulp
+    // of 1 (6.0e-8).
+    const SIN_COS_TERMS: usize = 5;
     #[inline(always)]
     fn lit(x: f64) -> Self {
         x as f32
+    }
+    #[inline(always)]
+    fn floor_i32(self) -> i32 {
+        let t = self as i32;
+        t - i32::from((t as f32) > self)
+    }
+    #[inline(always)]
+    fn of_i32(k: i32) -> Self {
+        k as f32
+    }
+    #[inline(always)]
+    fn recip_sqrt(self) -> Self {
+        // The first guess of "fast inverse square root" (relative error
+        // below 3.5e-2); each Newton step squares the relative error
+        // (times 3/2): 1.8e-3, 4.9e-6, 3.6e-11, then rounding.
+        let half = 0.5 * self;
+        let mut y = f32::from_bits(0x5f37_5a86 - (self.to_bits() >> 1));
+        y = y * (1.5 - half * y * y);
+        y = y * (1.5 - half * y * y);
+        y * (1.5 - half * y * y)
     }
     #[inline(always)]
     fn to_f64_lossless(self) -> f64 {
@@ -52,9 +93,23 @@ impl Real for f32 {
 impl Real for f64 {
     const SIN_TAYLOR: [f64; 8] = SIN_TAYLOR;
     const COS_TAYLOR: [f64; 8] = COS_TAYLOR;
+    const SIN_COS_TERMS: usize = 8;
     #[inline(always)]
     fn lit(x: f64) -> Self {
         x
+    }
+    #[inline(always)]
+    fn floor_i32(self) -> i32 {
+        let t = self as i32;
+        t - i32::from((t as f64) > self)
+    }
+    #[inline(always)]
+    fn of_i32(k: i32) -> Self {
+        f64::from(k)
+    }
+    #[inline(always)]
+    fn recip_sqrt(self) -> Self {
+        1.0 / Float::sqrt(self)
     }
     #[inline(always)]
     fn to_f64_lossless(self) -> f64 {
@@ -89,10 +144,11 @@ const COS_TAYLOR: [f64; 8] = [
 /// every target, no `f64` on an `f32` target).
 ///
 /// Range reduction to `r = x - k pi/2` with `|r| <= pi/4`, then the Taylor
-/// series to the `r^15` term (truncation below `5e-17`), evaluated by Horner's
-/// rule. Error: a few ulp of `T` over the stated range. Arguments outside
-/// `|x| <= 4 pi` lose accuracy gracefully (no panic, no loop); the power
-/// loop keeps its angle in `[-pi, pi)`.
+/// series, evaluated by Horner's rule, to the `r^15` term in `f64` and the
+/// `r^9` term in `f32` ([`Real::SIN_COS_TERMS`]: the truncation is below
+/// half an ulp). Error: a few ulp of `T` over the stated range. Arguments
+/// outside `|x| <= 4 pi` lose accuracy gracefully (no panic, no loop); the
+/// power loop keeps its angle in `[-pi, pi)`.
 ///
 /// ```
 /// let (s, c) = gfm_firmware::sin_cos(0.5_f64);
@@ -100,29 +156,26 @@ const COS_TAYLOR: [f64; 8] = [
 /// ```
 #[inline]
 pub fn sin_cos<T: Real>(x: T) -> (T, T) {
-    let half_pi = T::FRAC_PI_2();
-    let k = (x / half_pi + T::lit(0.5)).floor();
+    let k = (x * T::FRAC_2_PI() + T::lit(0.5)).floor_i32();
+    let kf = T::of_i32(k);
     // Cody-Waite: pi/2 = head + tail, the head with 18 significant bits so
     // that `k * head` is exact in f32 for every k this range produces.
-    let r = (x - k * T::lit(1.570_793_151_855_468_8)) - k * T::lit(3.174_939_427_807_999e-6);
+    let r = (x - kf * T::lit(1.570_793_151_855_468_8)) - kf * T::lit(3.174_939_427_807_999e-6);
     let r2 = r * r;
-    let mut s = T::SIN_TAYLOR[7];
-    let mut c = T::COS_TAYLOR[7];
-    for j in (0..7).rev() {
+    let n = T::SIN_COS_TERMS;
+    let mut s = T::SIN_TAYLOR[n - 1];
+    let mut c = T::COS_TAYLOR[n - 1];
+    for j in (0..n - 1).rev() {
         s = s * r2 + T::SIN_TAYLOR[j];
         c = c * r2 + T::COS_TAYLOR[j];
     }
     let s = s * r;
-    // Quadrant: k mod 4, computed without a data-dependent loop.
-    let quadrant = k - (k / T::lit(4.0)).floor() * T::lit(4.0);
-    if quadrant < T::lit(0.5) {
-        (s, c)
-    } else if quadrant < T::lit(1.5) {
-        (c, -s)
-    } else if quadrant < T::lit(2.5) {
-        (-s, -c)
-    } else {
-        (-c, s)
+    // Quadrant: k mod 4 (two's complement: also for negative k).
+    match k & 3 {
+        0 => (s, c),
+        1 => (c, -s),
+        2 => (-s, -c),
+        _ => (-c, s),
     }
 }
 
@@ -203,11 +256,25 @@ pub fn min2<T: Real>(a: T, b: T) -> T {
     }
 }
 
-/// Wraps an angle into `[-pi, pi)` with one floor (no loop).
+/// Wraps an angle into `[-pi, pi)` without a loop. An angle at most one
+/// turn outside (`-3 pi <= x < 3 pi`: one in range advanced by less than a
+/// turn, as every tick does) takes one compare-and-select step; any other
+/// finite angle one `floor`. NaN stays NaN.
 #[inline]
 pub fn wrap_angle<T: Real>(x: T) -> T {
-    let two_pi = T::PI() + T::PI();
-    x - ((x + T::PI()) / two_pi).floor() * two_pi
+    let (pi, two_pi) = (T::PI(), T::PI() + T::PI());
+    let y = if x >= pi {
+        x - two_pi
+    } else if x < -pi {
+        x + two_pi
+    } else {
+        x
+    };
+    if y >= -pi && y < pi {
+        y
+    } else {
+        y - ((y + pi) / two_pi).floor() * two_pi
+    }
 }
 
 #[cfg(test)]

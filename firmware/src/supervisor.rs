@@ -111,7 +111,7 @@ impl<T: Real> Pll<T> {
         let floor = T::lit(0.01);
         let err = if v2 > floor {
             // v2 > 0.01, so the root is positive.
-            v.im * (T::one() / v2.sqrt())
+            v.im * v2.recip_sqrt()
         } else {
             T::zero()
         };

@@ -38,7 +38,7 @@
 //! which scales the whole VA state with the output (see there), so the VA
 //! states do not wind up during limiting.
 
-use crate::discretise::{polyval, FirstOrder, Section, SectionState, Tustin};
+use crate::discretise::{polyval, FirstOrder, RealSection, Section, SectionState, Tustin};
 use crate::feedforward::{Feedforward, FeedforwardFilter};
 use crate::params::Design;
 use crate::real::Real;
@@ -141,10 +141,7 @@ impl<T: Real> VaContinuous<T> {
             a_over_k_p: self.a * self.inv_k_p,
             r_a: self.r_a,
             ff: FeedforwardFilter::new(self.feedforward, tustin),
-            s_a: tustin.section(FirstOrder {
-                p: Complex::new(-self.a, T::zero()),
-                r: Complex::new(T::one(), T::zero()),
-            }),
+            s_a: tustin.real_section(-self.a, T::one()),
             s_c: tustin.section(self.c),
         }
     }
@@ -232,7 +229,7 @@ pub struct VirtualAdmittance<T> {
     a_over_k_p: T,
     r_a: Complex<T>,
     ff: FeedforwardFilter<T>,
-    s_a: Section<T>,
+    s_a: RealSection<T>,
     s_c: Section<T>,
 }
 
@@ -300,7 +297,7 @@ impl<T: Real> VirtualAdmittance<T> {
         let mag2 = i_r.norm_sqr();
         if mag2 > max * max {
             // mag2 > max^2 >= 0, so the root is positive and k is in [0, 1).
-            let k = max / mag2.sqrt();
+            let k = max * mag2.recip_sqrt();
             for s in [&mut state.ff, &mut state.s_a, &mut state.s_c] {
                 s.u = s.u * k;
                 s.y = s.y * k;
@@ -623,14 +620,14 @@ mod tests {
                 r_a: cast(va32.r_a),
                 ff: FeedforwardFilter {
                     mode: ff,
-                    section: Section {
-                        a: cast(va32.ff.section.a),
-                        g: cast(va32.ff.section.g),
+                    section: RealSection {
+                        a: f64::from(va32.ff.section.a),
+                        g: f64::from(va32.ff.section.g),
                     },
                 },
-                s_a: Section {
-                    a: cast(va32.s_a.a),
-                    g: cast(va32.s_a.g),
+                s_a: RealSection {
+                    a: f64::from(va32.s_a.a),
+                    g: f64::from(va32.s_a.g),
                 },
                 s_c: Section {
                     a: cast(va32.s_c.a),

@@ -551,7 +551,7 @@ impl OuterLoops {
             h_pq: design
                 .power
                 .filter
-                .map(|f| tustin_pre_image(&f, design.power.ts_s)),
+                .map(|f| tustin_pre_image(&f.complex(), design.power.ts_s)),
         })
     }
 
