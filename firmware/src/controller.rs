@@ -27,7 +27,9 @@
 //! 6. **Modulation.** Inverse Park (at `theta`, or `theta + 1.5 omega T_s`
 //!    with delay compensation), inverse Clarke, min-max zero-sequence
 //!    injection (the space-vector-equivalent choice, which gives the
-//!    `V_dc/sqrt 3` linear range), duties `0.5 + v/V_dc` clamped to `[0, 1]`.
+//!    `V_dc/sqrt 3` linear range), duties `0.5 + v/V_dc`, inside `[0, 1]`
+//!    by step 5's limit (which keeps a margin of `2^-16` for rounding), so
+//!    without a clamp.
 //!
 //! 7. **Output guard.** If `e_r` or the filtered `P`, `Q` is not finite (a
 //!    NaN or an infinity), the tick latches [`Fault::NonFiniteState`] and
@@ -58,7 +60,7 @@ use crate::feedforward::{Feedforward, FeedforwardFilter};
 use crate::params::{check_power_references, Design, ParamError, Params};
 use crate::peak_limit::{PhasePeakLimit, PhasePeakState};
 use crate::power_loops::{PowerLoopGains, PowerLoopState};
-use crate::real::{clamp, max2, min2, sin_cos, wrap_angle, Real};
+use crate::real::{max2, min2, sin_cos, wrap_angle, Real};
 use crate::supervisor::{ticks, Pll, PllState, Ramp, RestartBudget, Supervisor};
 use crate::transforms::{clarke, inv_clarke, inv_park, park, Abc};
 use crate::virtual_admittance::{VaContinuous, VaState, VirtualAdmittance};
@@ -473,24 +475,24 @@ impl<T: Real> Controller<T> {
         &self.va
     }
 
-    /// The measurement guard: one compare per value on the normal path
-    /// (`|x| <= limit` is false for NaN and for an infinity as well as for
-    /// a value out of range), and [`Self::classify`] only when one fails.
+    /// The measurement guard: one integer compare per value on the normal
+    /// path (`|x| <= limit` is false for NaN and for an infinity as well as
+    /// for a value out of range), and [`Self::classify`] only when one
+    /// fails.
     #[inline(always)]
     fn check(&self, m: &Measurements<T>) -> Option<Fault> {
         let lim = &self.design.limits;
         let (i_max, v_max) = (lim.i_trip_a, lim.v_meas_max_v);
         let [ia, ib, ic] = m.i_abc_a;
         let [va, vb, vc] = m.v_abc_v;
-        // Non-short-circuit `&`: seven compares and no branch between them.
-        let ok = (ia.abs() <= i_max)
-            & (ib.abs() <= i_max)
-            & (ic.abs() <= i_max)
-            & (va.abs() <= v_max)
-            & (vb.abs() <= v_max)
-            & (vc.abs() <= v_max)
-            & (m.v_dc_v >= lim.v_dc_min_v)
-            & (m.v_dc_v <= lim.v_dc_max_v);
+        // Non-short-circuit `&`: no branch between the compares.
+        let ok = ia.abs_within_bits(i_max)
+            & ib.abs_within_bits(i_max)
+            & ic.abs_within_bits(i_max)
+            & va.abs_within_bits(v_max)
+            & vb.abs_within_bits(v_max)
+            & vc.abs_within_bits(v_max)
+            & m.v_dc_v.within_bits(lim.v_dc_min_v, lim.v_dc_max_v);
         if ok {
             None
         } else {
@@ -654,8 +656,10 @@ impl<T: Real> Controller<T> {
         self.peak.tick(&mut self.state.peak, &m.i_abc_a, i_limited);
 
         // Current loop with decoupling and feedforward, limited to the
-        // modulator's linear range.
-        let e_max = m.v_dc_v * T::lit(0.577_350_269_189_625_8);
+        // modulator's linear range `V_dc/sqrt 3`, less `2^-16` of it: the
+        // margin that keeps the duties inside `[0, 1]` through the rounding
+        // of the limit and the modulation (below), so they need no clamp.
+        let e_max = m.v_dc_v * T::lit(0.577_350_269_189_625_8 * (1.0 - 1.0 / 65_536.0));
         let (e_r, v_limited) = self.pi.tick(&mut self.state.pi, i_r, i, v_ff, e_max);
 
         // Modulation.
@@ -668,10 +672,14 @@ impl<T: Real> Controller<T> {
         let max = max2(max2(e_abc[0], e_abc[1]), e_abc[2]);
         let min = min2(min2(e_abc[0], e_abc[1]), e_abc[2]);
         let v0 = -(max + min) * T::lit(0.5);
-        // v_dc >= v_dc_min > 0 was checked above.
+        // v_dc >= v_dc_min > 0 was checked above. With min-max injection
+        // `|e_k + v0| <= (max - min)/2 <= (sqrt 3 / 2) |e_r|`, so
+        // `|e_r| <= e_max` gives `|e_k + v0| / V_dc <= (1 - 2^-16)/2`: the
+        // duties lie in `[0, 1]` with a margin (`1.5e-5`) far above the
+        // rounding of the chain (a few `1e-7` in f32).
         let inv_vdc = T::one() / m.v_dc_v;
         let half = T::lit(0.5);
-        let duty = e_abc.map(|e| clamp(half + (e + v0) * inv_vdc, T::zero(), T::one()));
+        let duty = e_abc.map(|e| half + (e + v0) * inv_vdc);
 
         self.telemetry = Telemetry {
             theta_rad: pq.theta_rad,
@@ -1138,6 +1146,40 @@ mod tests {
                 assert!((ab - (e[0] - e[1])).abs() < 1e-9 * 200.0);
             }
         }
+    }
+
+    #[test]
+    fn duties_stay_in_range_in_f32_on_the_voltage_limit_without_a_clamp() {
+        // The dc link at its lowest accepted value: the reference sits on
+        // the voltage limit, the duties at the edge of the linear range,
+        // at every angle (the grid drifts against the controller).
+        let mut c = Controller::<f32>::new(&Params::from_f64(&TABLE_II_5KW)).unwrap();
+        c.set_power_references(0.9, 0.4).unwrap();
+        c.enable();
+        let v = c.design().bases.v_peak_v;
+        let v_dc = c.design().limits.v_dc_min_v;
+        let (mut limited, mut edge) = (0, 0.0f32);
+        let ticks = 200_000;
+        for n in 0..ticks {
+            let th = n as f32 * 0.0071;
+            let s = 0.1 * (n as f32 * 0.37).sin();
+            let out = c.tick(&Measurements {
+                i_abc_a: balanced(20.0 + 10.0 * f64::from(s), f64::from(th + s)).map(|x| x as f32),
+                v_abc_v: balanced(f64::from(v), f64::from(th)).map(|x| x as f32),
+                v_dc_v: v_dc,
+            });
+            assert!(out.gates_enabled, "tick {n}: {:?}", out.status);
+            assert!(
+                out.duty.iter().all(|d| (0.0..=1.0).contains(d)),
+                "tick {n}: {:?}",
+                out.duty
+            );
+            limited += usize::from(matches!(out.status, Status::Limiting { voltage: true, .. }));
+            edge = edge.max(out.duty.iter().fold(0.0f32, |m, d| m.max((d - 0.5).abs())));
+        }
+        assert!(limited > ticks * 9 / 10, "limited on {limited} ticks");
+        // On the limit the duties do reach the edge of the range.
+        assert!(edge > 0.4999, "largest |d - 0.5| = {edge}");
     }
 
     #[test]

@@ -233,7 +233,9 @@ impl<T: Real> PowerLoopGains<T> {
             None => Complex::new(p_raw, q_raw),
         };
         let (p, q) = (pq.re, pq.im);
-        let e = clamp(self.e0_pu + st.e_int_pu, self.e_min_pu, self.e_max_pu);
+        // In [E_min, E_max]: the integrator is clamped to
+        // [E_min - E_0, E_max - E_0] below.
+        let e = self.e0_pu + st.e_int_pu;
         let (e_p, e_q) = if limited {
             match self.synchronising_power(v, e) {
                 Some(s) => (p_r - s.re, q_r - s.im),

@@ -30,6 +30,14 @@ pub trait Real: Float + FloatConst + Debug + Default + Send + Sync + 'static {
     /// 0 for NaN): a conversion and a compare, where `Float::floor` is a
     /// library call on the Cortex-M4F (FPv4 has no rounding instruction).
     fn floor_i32(self) -> i32;
+    /// `lo <= self <= hi` for finite `0 <= lo <= hi`, false for NaN, by
+    /// integer compares of the bit patterns (IEEE 754 orders non-negative
+    /// numbers as their bits; a negative number or a NaN of either sign
+    /// falls outside): no FPU compare and status transfer per bound.
+    fn within_bits(self, lo: Self, hi: Self) -> bool;
+    /// `|self| <= max` for finite `max >= 0`, false for NaN, by one integer
+    /// compare of the bit patterns with the sign cleared.
+    fn abs_within_bits(self, max: Self) -> bool;
     /// `k` in this type (rounded to nearest; exact for `|k| <= 2^24`).
     fn of_i32(k: i32) -> Self;
     /// `1 / sqrt(self)` for `self > 0`.
@@ -74,6 +82,17 @@ impl Real for f32 {
         k as f32
     }
     #[inline(always)]
+    fn within_bits(self, lo: Self, hi: Self) -> bool {
+        // Unsigned: a set sign bit makes a negative number or a negative
+        // NaN larger than every positive one.
+        let (x, lo, hi) = (self.to_bits(), lo.to_bits(), hi.to_bits());
+        x.wrapping_sub(lo) <= hi.wrapping_sub(lo)
+    }
+    #[inline(always)]
+    fn abs_within_bits(self, max: Self) -> bool {
+        (self.to_bits() & 0x7fff_ffff) <= max.to_bits()
+    }
+    #[inline(always)]
     fn recip_sqrt(self) -> Self {
         // The first guess of "fast inverse square root" (relative error
         // below 3.5e-2); each Newton step squares the relative error
@@ -106,6 +125,15 @@ impl Real for f64 {
     #[inline(always)]
     fn of_i32(k: i32) -> Self {
         f64::from(k)
+    }
+    #[inline(always)]
+    fn within_bits(self, lo: Self, hi: Self) -> bool {
+        let (x, lo, hi) = (self.to_bits(), lo.to_bits(), hi.to_bits());
+        x.wrapping_sub(lo) <= hi.wrapping_sub(lo)
+    }
+    #[inline(always)]
+    fn abs_within_bits(self, max: Self) -> bool {
+        (self.to_bits() & 0x7fff_ffff_ffff_ffff) <= max.to_bits()
     }
     #[inline(always)]
     fn recip_sqrt(self) -> Self {

@@ -89,6 +89,7 @@ OUTER = [
 ]
 # Code of `tick` itself, by its source line.
 LINES = [
+    (r"let status|Status::Limiting|Output \{|gates_enabled|e_ref_dq_v|current: i_limited|voltage: v_limited", "status and output"),
     (r"telemetry|theta_rad: pq|omega_rad_s: pq|e_pu: pq|p_pu: pq|q_pu: pq|i_dq_a|v_dq_v|i_ref_dq_a|i_va_dq_a", "telemetry"),
     (r"outputs|NonFiniteState|is_finite", "output guard"),
     (r"duty|max2|min2|v0|inv_vdc|e_abc|rotor_out|delay_compensation", "modulation"),
@@ -99,7 +100,6 @@ LINES = [
     (r"inv_v_base|i_base|v_base|self\.power\.tick|v_r = |pq", "power loops"),
     (r"rotor|sin_cos", "sin/cos, angle wrap"),
     (r"park|clarke", "transforms (Clarke, Park, inverse)"),
-    (r"status|Output|Limiting|gates_enabled|e_ref_dq_v", "status and output"),
 ]
 ORDER = [
     "supervisor, ramp, PLL",
@@ -122,7 +122,14 @@ ORDER = [
 source_lines = {}
 
 
+# `PIL_SOURCE_MAP=old=new`: read the sources from `new` where the image's
+# debug information says `old` (profiling an image built from another tree).
+source_map = os.environ.get("PIL_SOURCE_MAP", "=").split("=", 1)
+
+
 def line_text(path, line):
+    if source_map[0] and path.startswith(source_map[0]):
+        path = source_map[1] + path[len(source_map[0]):]
     if path not in source_lines:
         try:
             with open(path) as f:
@@ -145,7 +152,7 @@ def stage_of(chain):
             if re.search(pattern, name):
                 return stage
     try:
-        top = next(k for k, n in enumerate(names) if n.endswith("Controller<T>::tick"))
+        top = next(k for k, n in enumerate(names) if n.endswith("::controller::Controller<T>::tick"))
     except StopIteration:
         return "prologue, spills, moves"
     if top > 0:
@@ -194,7 +201,7 @@ def profile(tick, calls):
             break
         f = clean(function_of(pc))
         per_function[f] += 1
-        if f.endswith("Controller<T>::tick") or f.endswith("tick_into"):
+        if f.endswith("::controller::Controller<T>::tick") or f.endswith("tick_into"):
             site = pc
         # A library routine counts where it was called from.
         per_pc[site if site is not None else pc] += 1
@@ -229,6 +236,17 @@ for name, ticks in groups:
         if stages[s]:
             print(f"  {stages[s] / k:7.1f}  {stages[s] / k / total:6.1%}  {s}")
     columns.append((name, k, total, stages))
+
+dump = os.environ.get("PIL_PC_DUMP")
+if dump:
+    with open(dump, "w") as f:
+        for t in todo:
+            for pc, n in sorted(results[t][0].items()):
+                chain = chains.get(pc, [])
+                where = " <- ".join(
+                    f"{clean(c['FunctionName']).split('::')[-1]}:{c['Line']}" for c in chain
+                )
+                f.write(f"{t} {pc:#x} {n} {stage_of(chain)} | {where}\n")
 
 md = os.environ.get("PIL_STAGES_MD")
 if md:
