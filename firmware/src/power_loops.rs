@@ -31,7 +31,7 @@
 //! grids; that is the conservative side.
 
 use crate::discretise::{RealSection, SectionState, Tustin};
-use crate::real::{clamp, wrap_angle, Real};
+use crate::real::{clamp, clamp_sym, wrap_angle, Real};
 use num_complex::Complex;
 
 /// Outer-loop gains and limits (`Copy`).
@@ -245,11 +245,7 @@ impl<T: Real> PowerLoopGains<T> {
             (p_r - p, q_r - q)
         };
         let dw_max = self.d_omega_max_rad_s;
-        let d_omega = clamp(
-            (self.k_pp + self.r_a_p) * e_p + st.omega_int_rad_s,
-            -dw_max,
-            dw_max,
-        );
+        let d_omega = clamp_sym((self.k_pp + self.r_a_p) * e_p + st.omega_int_rad_s, dw_max);
         let omega = self.omega0_rad_s + d_omega;
         let out = PowerLoopOutput {
             theta_rad: st.theta_rad,
@@ -258,11 +254,7 @@ impl<T: Real> PowerLoopGains<T> {
             p_pu: p,
             q_pu: q,
         };
-        st.omega_int_rad_s = clamp(
-            st.omega_int_rad_s + self.k_ip * e_p * self.ts_s,
-            -dw_max,
-            dw_max,
-        );
+        st.omega_int_rad_s = clamp_sym(st.omega_int_rad_s + self.k_ip * e_p * self.ts_s, dw_max);
         st.e_int_pu = clamp(
             st.e_int_pu + self.k_iq * e_q * self.ts_s,
             self.e_min_pu - self.e0_pu,

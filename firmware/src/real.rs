@@ -264,6 +264,20 @@ pub fn clamp<T: Real>(x: T, lo: T, hi: T) -> T {
     }
 }
 
+/// `clamp(x, -max, max)` for finite `max >= 0` (NaN maps to `-max`, as
+/// there), with one integer compare on the path where `x` is inside
+/// ([`Real::abs_within_bits`]) instead of two FPU compares.
+#[inline(always)]
+pub fn clamp_sym<T: Real>(x: T, max: T) -> T {
+    if x.abs_within_bits(max) {
+        x
+    } else if x > T::zero() {
+        max
+    } else {
+        -max
+    }
+}
+
 /// The larger of `a` and `b` by compare-and-select (`b` if either is NaN).
 #[inline(always)]
 pub fn max2<T: Real>(a: T, b: T) -> T {
@@ -325,6 +339,32 @@ mod tests {
         }
         assert!(worst64 < 2e-15, "f64 error {worst64}");
         assert!(worst32 < 4e-7, "f32 error {worst32}");
+    }
+
+    #[test]
+    fn clamp_sym_is_clamp_on_a_symmetric_range() {
+        let xs = [
+            -3.0f32,
+            -2.0,
+            -1.999_999_9,
+            -0.0,
+            0.0,
+            1e-40,
+            1.5,
+            2.0,
+            2.000_000_2,
+            7.0,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            -f32::NAN,
+        ];
+        for x in xs {
+            let (a, b) = (clamp_sym(x, 2.0), clamp(x, -2.0, 2.0));
+            assert_eq!(a.to_bits(), b.to_bits(), "{x}");
+            let (a, b) = (clamp_sym(f64::from(x), 2.0), clamp(f64::from(x), -2.0, 2.0));
+            assert_eq!(a.to_bits(), b.to_bits(), "{x}");
+        }
     }
 
     #[test]

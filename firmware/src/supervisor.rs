@@ -161,12 +161,13 @@ impl<T: Real> Ramp<T> {
         let s = self.step_pu;
         let axis = |y: T, r: T| {
             let d = r - y;
-            if d > s {
-                y + s
-            } else if d < -s {
-                y - s
-            } else {
+            // Within one step (the usual case): one integer compare.
+            if d.abs_within_bits(s) {
                 r
+            } else if d > s {
+                y + s
+            } else {
+                y - s
             }
         };
         Complex::new(axis(y.re, target.re), axis(y.im, target.im))
