@@ -210,6 +210,9 @@ pub struct Controller<T> {
     restart_ticks: u32,
     window_ticks: u32,
     telemetry: Telemetry<T>,
+    /// `(1 / v_peak, 1 / i_peak)`, the per-unit scalings of the outer loops
+    /// (computed once: a division is 14 cycles on the Cortex-M4F).
+    inv_bases: (T, T),
 }
 
 fn safe_output<T: Real>(status: Status) -> Output<T> {
@@ -291,6 +294,10 @@ impl<T: Real> Controller<T> {
             restart_ticks: ticks(design.supervisor.t_restart_s, design.ts_s),
             window_ticks: ticks(design.supervisor.restart_window_s, design.ts_s),
             telemetry: Telemetry::default(),
+            inv_bases: (
+                T::one() / design.bases.v_peak_v,
+                T::one() / design.bases.i_peak_a,
+            ),
         })
     }
 
@@ -589,7 +596,8 @@ impl<T: Real> Controller<T> {
         self.p_r_pu = pq_r.re;
         self.q_r_pu = pq_r.im;
         let d = &self.design;
-        let (v_base, i_base) = (d.bases.v_peak_v, d.bases.i_peak_a);
+        let v_base = d.bases.v_peak_v;
+        let (inv_v_base, inv_i_base) = self.inv_bases;
 
         // Transforms at the present angle.
         let rotor = sin_cos(self.state.power.theta_rad);
@@ -600,13 +608,12 @@ impl<T: Real> Controller<T> {
         // powers of the virtual source into the measured PCC-voltage
         // direction (see `power_loops`): the converter neither winds its
         // angle away nor stays where a phase jump left it.
-        let inv_v_base = T::one() / v_base;
         let pq = self.power.tick(
             &mut self.state.power,
             self.p_r_pu,
             self.q_r_pu,
             v * inv_v_base,
-            i * (T::one() / i_base),
+            i * inv_i_base,
             self.state.current_limited,
         );
         let v_r = Complex::new(pq.e_pu * v_base, T::zero());
