@@ -62,6 +62,33 @@ const fn to_f32(x: [f64; 8]) -> [f32; 8] {
     out
 }
 
+/// The methods of [`Real`] that go through integers, the same for `f32`
+/// and `f64` up to the type and the mask of the sign bit.
+macro_rules! integer_paths {
+    ($t:ty, $abs_mask:expr) => {
+        #[inline(always)]
+        fn floor_i32(self) -> i32 {
+            let t = self as i32;
+            t - i32::from((t as $t) > self)
+        }
+        #[inline(always)]
+        fn of_i32(k: i32) -> Self {
+            k as $t
+        }
+        #[inline(always)]
+        fn within_bits(self, lo: Self, hi: Self) -> bool {
+            // Unsigned: a set sign bit makes a negative number or a
+            // negative NaN larger than every positive one.
+            let (x, lo, hi) = (self.to_bits(), lo.to_bits(), hi.to_bits());
+            x.wrapping_sub(lo) <= hi.wrapping_sub(lo)
+        }
+        #[inline(always)]
+        fn abs_within_bits(self, max: Self) -> bool {
+            (self.to_bits() & $abs_mask) <= max.to_bits()
+        }
+    };
+}
+
 impl Real for f32 {
     const SIN_TAYLOR: [f32; 8] = to_f32(SIN_TAYLOR);
     const COS_TAYLOR: [f32; 8] = to_f32(COS_TAYLOR);
@@ -72,26 +99,7 @@ impl Real for f32 {
     fn lit(x: f64) -> Self {
         x as f32
     }
-    #[inline(always)]
-    fn floor_i32(self) -> i32 {
-        let t = self as i32;
-        t - i32::from((t as f32) > self)
-    }
-    #[inline(always)]
-    fn of_i32(k: i32) -> Self {
-        k as f32
-    }
-    #[inline(always)]
-    fn within_bits(self, lo: Self, hi: Self) -> bool {
-        // Unsigned: a set sign bit makes a negative number or a negative
-        // NaN larger than every positive one.
-        let (x, lo, hi) = (self.to_bits(), lo.to_bits(), hi.to_bits());
-        x.wrapping_sub(lo) <= hi.wrapping_sub(lo)
-    }
-    #[inline(always)]
-    fn abs_within_bits(self, max: Self) -> bool {
-        (self.to_bits() & 0x7fff_ffff) <= max.to_bits()
-    }
+    integer_paths!(f32, 0x7fff_ffff);
     #[inline(always)]
     fn recip_sqrt(self) -> Self {
         // The first guess of "fast inverse square root" (relative error
@@ -117,24 +125,7 @@ impl Real for f64 {
     fn lit(x: f64) -> Self {
         x
     }
-    #[inline(always)]
-    fn floor_i32(self) -> i32 {
-        let t = self as i32;
-        t - i32::from((t as f64) > self)
-    }
-    #[inline(always)]
-    fn of_i32(k: i32) -> Self {
-        f64::from(k)
-    }
-    #[inline(always)]
-    fn within_bits(self, lo: Self, hi: Self) -> bool {
-        let (x, lo, hi) = (self.to_bits(), lo.to_bits(), hi.to_bits());
-        x.wrapping_sub(lo) <= hi.wrapping_sub(lo)
-    }
-    #[inline(always)]
-    fn abs_within_bits(self, max: Self) -> bool {
-        (self.to_bits() & 0x7fff_ffff_ffff_ffff) <= max.to_bits()
-    }
+    integer_paths!(f64, 0x7fff_ffff_ffff_ffff);
     #[inline(always)]
     fn recip_sqrt(self) -> Self {
         1.0 / Float::sqrt(self)
