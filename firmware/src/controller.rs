@@ -31,23 +31,27 @@
 //!    by step 5's limit (which keeps a margin of `2^-16` for rounding), so
 //!    without a clamp.
 //!
-//! 7. **Output guard.** If `e_r` or the filtered `P`, `Q` is not finite (a
-//!    NaN or an infinity), the tick latches [`Fault::NonFiniteState`] and
-//!    returns the safe outputs instead. The clamps of steps 4-6 keep finite
-//!    values in range, but a compare-and-select clamp maps NaN to its lower
-//!    bound, so it cannot be relied on to catch one: the guard does. Those
-//!    three values suffice: with finite measurements (step 1) a non-finite
-//!    value can only come from a non-finite state, and every state reaches
-//!    `e_r` the same tick through arithmetic, which keeps a NaN or an
-//!    infinity non-finite (the VA sections, the feedforward filter while it
-//!    is used, the PI integrator and last error, the angle through `sin`,
-//!    `cos`), except the outer loops': their filter reaches `e_r` only
-//!    through the clamps of `omega` and `E`, so `P` and `Q` are checked
-//!    before them, and their clamped integrators cannot hold a NaN past one
-//!    tick (a clamp writes its bound). A feedforward filter whose output is
-//!    not used (`f_ff` off or unfiltered) may hold a NaN unseen until a
-//!    retune uses it; that tick trips. So no output with the gates on is
-//!    ever computed from a non-finite value.
+//! 7. **Output guard.** If `e_r`, the filtered `P`, `Q` or the phase-peak
+//!    cut is not finite (a NaN or an infinity), the tick latches
+//!    [`Fault::NonFiniteState`] and returns the safe outputs instead. The
+//!    clamps of steps 4-6 keep finite values in range, but a
+//!    compare-and-select clamp maps NaN to its lower bound, so it cannot be
+//!    relied on to catch one: the guard does. These values suffice: with
+//!    finite measurements (step 1) a non-finite value can only come from a
+//!    non-finite state, and every state reaches `e_r` the same tick through
+//!    arithmetic, which keeps a NaN or an infinity non-finite (the VA
+//!    sections, the feedforward filter while it is used, the PI integrator
+//!    and last error, the angle through `sin`, `cos`, `E`'s integrator
+//!    through `E`), except two: the outer loops' filter, which reaches
+//!    `e_r` only through the clamps of the frequency and of `E`'s
+//!    integrator, so `P` and `Q` are checked before them (a clamped
+//!    integrator itself cannot hold a NaN past one tick: the clamp writes
+//!    its bound); and the phase-peak cut, which reaches only the compare
+//!    of the current limit (a NaN there would switch the limit off). A
+//!    feedforward filter whose output is not used (`f_ff` off or
+//!    unfiltered) may hold a NaN unseen until a retune uses it; that tick
+//!    trips. So no output with the gates on is ever computed from a
+//!    non-finite value.
 //!
 //! The run time is bounded: no data-dependent loops, no allocation, no
 //! panics (no indexing that can fail, no division by a runtime value that
@@ -700,9 +704,10 @@ impl<T: Real> Controller<T> {
             i_va_dq_a: i_va,
         };
         // Output guard (step 7, module docs): `e_r`, which every state but
-        // the outer loops' reaches, and the filtered `P`, `Q`, which carry
-        // the outer loops' filter past their clamps.
-        let guarded = e_r.re + e_r.im + pq.p_pu + pq.q_pu;
+        // two reaches, the filtered `P`, `Q`, which carry the outer loops'
+        // filter past their clamps, and the phase-peak cut, which reaches
+        // only the compare of the current limit.
+        let guarded = e_r.re + e_r.im + pq.p_pu + pq.q_pu + self.state.peak.cut;
         if !guarded.is_finite() {
             self.mode = Supervisor::Latched {
                 fault: Fault::NonFiniteState,
