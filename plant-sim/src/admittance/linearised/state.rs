@@ -106,55 +106,36 @@ impl<T> Visitor<T> for Describe {
     fn flag(&mut self, _: &'static str, _: &mut bool) {}
 }
 
-/// Reads a controller state into `out`; an angle as its deviation from
-/// `frame_rad`.
-pub(super) struct Read<'a> {
-    pub(super) out: &'a mut [f64],
+/// Copies a controller state's numbers to or from `slots`; an angle as
+/// its deviation from `frame_rad`. Flags keep their value.
+pub(super) struct Slots<'a> {
+    pub(super) slots: &'a mut [f64],
     pub(super) at: usize,
     pub(super) frame_rad: f64,
+    /// `true`: `slots` into the state; `false`: the state into `slots`.
+    pub(super) write: bool,
 }
 
-impl<T: Real> Visitor<T> for Read<'_> {
+impl<T: Real> Visitor<T> for Slots<'_> {
     fn enter(&mut self, _: &'static str) {}
     fn leave(&mut self) {}
     fn real(&mut self, _: &'static str, q: Quantity, x: &mut T) {
-        let v = x.to_f64_lossless();
-        self.out[self.at] = if q == Quantity::Angle {
-            wrap(v - self.frame_rad)
+        let angle = q == Quantity::Angle;
+        let slot = &mut self.slots[self.at];
+        if self.write {
+            *x = T::lit(if angle {
+                wrap(self.frame_rad + *slot)
+            } else {
+                *slot
+            });
         } else {
-            v
-        };
+            let v = x.to_f64_lossless();
+            *slot = if angle { wrap(v - self.frame_rad) } else { v };
+        }
         self.at += 1;
     }
     fn complex(&mut self, name: &'static str, _: Quantity, z: &mut Complex<T>) {
         // A pair is never an angle.
-        self.real(name, Quantity::PerUnit, &mut z.re);
-        self.real(name, Quantity::PerUnit, &mut z.im);
-    }
-    fn flag(&mut self, _: &'static str, _: &mut bool) {}
-}
-
-/// Writes `src` into a controller state; an angle as `frame_rad` plus its
-/// deviation. Flags keep their value.
-pub(super) struct Write<'a> {
-    pub(super) src: &'a [f64],
-    pub(super) at: usize,
-    pub(super) frame_rad: f64,
-}
-
-impl<T: Real> Visitor<T> for Write<'_> {
-    fn enter(&mut self, _: &'static str) {}
-    fn leave(&mut self) {}
-    fn real(&mut self, _: &'static str, q: Quantity, x: &mut T) {
-        let v = self.src[self.at];
-        *x = T::lit(if q == Quantity::Angle {
-            wrap(self.frame_rad + v)
-        } else {
-            v
-        });
-        self.at += 1;
-    }
-    fn complex(&mut self, name: &'static str, _: Quantity, z: &mut Complex<T>) {
         self.real(name, Quantity::PerUnit, &mut z.re);
         self.real(name, Quantity::PerUnit, &mut z.im);
     }
@@ -167,10 +148,11 @@ pub(super) fn read_state<T: Real, S: StateVector<T> + Clone>(
     frame_rad: f64,
     out: &mut [f64],
 ) {
-    let mut r = Read {
-        out,
+    let mut r = Slots {
+        slots: out,
         at: 0,
         frame_rad,
+        write: false,
     };
     state.clone().visit(&mut r);
     debug_assert_eq!(r.at, S::LEN);
@@ -178,10 +160,12 @@ pub(super) fn read_state<T: Real, S: StateVector<T> + Clone>(
 
 /// Writes `src` (as [`read_state`] gives it) into `state`.
 pub(super) fn write_state<T: Real, S: StateVector<T>>(state: &mut S, frame_rad: f64, src: &[f64]) {
-    let mut w = Write {
-        src,
+    let mut src = src.to_vec();
+    let mut w = Slots {
+        slots: &mut src,
         at: 0,
         frame_rad,
+        write: true,
     };
     state.visit(&mut w);
     debug_assert_eq!(w.at, S::LEN);
