@@ -143,7 +143,7 @@ const BATCHES_IN_FLIGHT: usize = 4;
 
 /// A sink that formats and writes on its own thread, so the run goes on
 /// while its rows are written (on a second core). Samples go over in
-/// batches of [`BATCH`], at most [`BATCHES_IN_FLIGHT`] of them queued
+/// batches of `BATCH`, at most `BATCHES_IN_FLIGHT` of them queued
 /// (about 4 MB): a writer slower than the run holds the run back rather
 /// than fill the memory. The first write error stops the writer; the run
 /// sees it at the next hand-over or at [`finish`](SampleSink::finish).

@@ -349,7 +349,7 @@ macro_rules! params_wire {
         const _: () = assert!(USED_PARAM_WORDS <= PARAM_WORDS);
 
         /// A parameter set as words, every field of `gfm_firmware::params_schema!`
-        /// in declaration order ([`Wire`]), zero-padded to [`PARAM_WORDS`].
+        /// in declaration order (`Wire`), zero-padded to [`PARAM_WORDS`].
         pub fn params_words(p: &Params<f32>) -> [u32; PARAM_WORDS] {
             let mut w = [0; PARAM_WORDS];
             let mut k = 0;

@@ -5,7 +5,7 @@
 //! admittances, `lambda_min`, Nyquist curves, time series) and the
 //! [`Check`]s — the paper's claim the figure supports and the number from
 //! the computed data that checks it. Nothing here draws or writes:
-//! [`draw`] renders a [`Figure`] to PNG/SVG, [`csv`] writes its data,
+//! [`crate::render::draw`] renders a [`Figure`] to PNG/SVG, [`csv`] writes its data,
 //! [`index`] writes `index.md`; `plant-sim reproduce` runs them all
 //! (`docs/figures.md`).
 //!

@@ -28,7 +28,7 @@
 //!
 //! [`Scenario::load`] resolves the layers, validates every value (the
 //! controller parameters through `gfm_firmware::Params::design`, so its
-//! [`ParamError`] message is reused; the network through the plant's
+//! [`gfm_firmware::ParamError`] message is reused; the network through the plant's
 //! checks) and returns a [`Scenario`] in SI units, or a [`ScenarioError`]
 //! naming the file, the field and the reason. Nothing here panics.
 
