@@ -60,6 +60,16 @@ impl Extremes {
         }
     }
 
+    /// Takes the later period `k`, value `x`, in place.
+    fn include(&mut self, k: u64, x: f64) {
+        if x < self.lo.1 {
+            self.lo = (k, x);
+        }
+        if x > self.hi.1 {
+            self.hi = (k, x);
+        }
+    }
+
     /// Both buckets as one (`self` is the earlier).
     fn merge(self, later: Self) -> Self {
         Self {
@@ -120,26 +130,35 @@ impl Overview {
     /// Takes the next period, `x = [i_d, i_q, v_d, v_q]`.
     pub fn push(&mut self, x: [f64; 4]) {
         let k = self.ticks;
-        let here = x.map(|x| Extremes::at(k, x));
-        let (bucket, n) = match self.open.take() {
-            Some((b, n)) => (std::array::from_fn(|c| b[c].merge(here[c])), n + 1),
-            None => (here, 1),
-        };
-        if n == self.width {
-            self.full.push(bucket);
-            if self.full.len() == OVERVIEW_BUCKETS {
-                self.full = self
-                    .full
-                    .chunks_exact(2)
-                    .map(|p| std::array::from_fn(|c| p[0][c].merge(p[1][c])))
-                    .collect();
-                self.full.reserve_exact(OVERVIEW_BUCKETS - self.full.len());
-                self.width *= 2;
-            }
-        } else {
-            self.open = Some((bucket, n));
-        }
         self.ticks += 1;
+        let n = match &mut self.open {
+            Some((bucket, n)) => {
+                for (e, &x) in bucket.iter_mut().zip(&x) {
+                    e.include(k, x);
+                }
+                *n += 1;
+                *n
+            }
+            None => {
+                self.open = Some((x.map(|x| Extremes::at(k, x)), 1));
+                1
+            }
+        };
+        if n < self.width {
+            return;
+        }
+        if let Some((bucket, _)) = self.open.take() {
+            self.full.push(bucket);
+        }
+        if self.full.len() == OVERVIEW_BUCKETS {
+            self.full = self
+                .full
+                .chunks_exact(2)
+                .map(|p| std::array::from_fn(|c| p[0][c].merge(p[1][c])))
+                .collect();
+            self.full.reserve_exact(OVERVIEW_BUCKETS - self.full.len());
+            self.width *= 2;
+        }
     }
 
     /// Periods per bucket.
