@@ -45,6 +45,23 @@ pub fn fail(code: u8, msg: impl std::fmt::Display) -> ExitCode {
     ExitCode::from(code)
 }
 
+/// The cases that succeeded, in order, and whether any failed; each failure
+/// is printed on stderr as it is met.
+pub fn report_failures<T>(results: Vec<Result<T, String>>) -> (Vec<T>, bool) {
+    let mut done = Vec::new();
+    let mut failed = false;
+    for r in results {
+        match r {
+            Ok(d) => done.push(d),
+            Err(e) => {
+                eprintln!("error: {e}");
+                failed = true;
+            }
+        }
+    }
+    (done, failed)
+}
+
 /// A progress bar of `len` steps with `template` (indicatif's), drawn on
 /// stderr when it is a terminal, hidden otherwise.
 pub fn progress_bar(len: u64, template: &str) -> ProgressBar {

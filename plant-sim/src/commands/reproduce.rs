@@ -1,7 +1,7 @@
 //! `plant-sim reproduce`: every figure of the paper's Sections III–V that
 //! the simulator can make, as PNG, SVG and CSV, and `index.md`.
 
-use super::{fail, progress_bar, EXIT_BAD_INPUT, EXIT_FAILED};
+use super::{fail, progress_bar, report_failures, EXIT_BAD_INPUT, EXIT_FAILED};
 use plant_sim::figures::index::{index_md, Made};
 use plant_sim::figures::{self, Figure, Inputs, Size, ALL};
 use rayon::prelude::*;
@@ -169,17 +169,7 @@ pub fn main(args: &ReproduceArgs) -> ExitCode {
         .collect();
     bar.finish_and_clear();
 
-    let mut done = Vec::new();
-    let mut failed = false;
-    for r in results {
-        match r {
-            Ok(d) => done.push(d),
-            Err(e) => {
-                eprintln!("error: {e}");
-                failed = true;
-            }
-        }
-    }
+    let (done, failed) = report_failures(results);
     let wall_s = started.elapsed().as_secs_f64();
     let made: Vec<Made<'_>> = done
         .iter()

@@ -1,7 +1,7 @@
 //! `plant-sim ride-through-map`: every case of the ride-through envelope,
 //! run in parallel, as one figure and one CSV per VA design and grid.
 
-use super::{fail, progress_bar, EXIT_BAD_INPUT, EXIT_FAILED};
+use super::{fail, progress_bar, report_failures, EXIT_BAD_INPUT, EXIT_FAILED};
 use plant_sim::envelope::{run_case, CaseResult, Envelope, Outcome, CRITERIA};
 use plant_sim::render::{draw_outcome_map, OutcomeMap};
 use rayon::prelude::*;
@@ -139,17 +139,7 @@ pub fn main(args: &RideThroughMapArgs) -> ExitCode {
         })
         .collect();
     bar.finish_and_clear();
-    let mut done = Vec::new();
-    let mut failed = false;
-    for r in results {
-        match r {
-            Ok(r) => done.push(r),
-            Err(e) => {
-                eprintln!("error: {e}");
-                failed = true;
-            }
-        }
-    }
+    let (done, failed) = report_failures(results);
 
     let mut shares = String::from(
         "design,grid,cases,limited_steady_state,ridden_through,restarted,slipped,tripped,not_recovered,share_ridden_through\n",

@@ -306,12 +306,7 @@ pub fn dft_bin(x: &[f64], ts_s: f64, f_hz: f64) -> Complex64 {
     if x.is_empty() {
         return Complex64::new(0.0, 0.0);
     }
-    let sum: Complex64 = x
-        .iter()
-        .enumerate()
-        .map(|(n, &v)| rotor(-f_hz * ts_s, n) * v)
-        .sum();
-    sum * (2.0 / x.len() as f64)
+    dft_sum(x, ts_s, f_hz) * (2.0 / x.len() as f64)
 }
 
 /// Single-frequency DFT of a complex signal,
@@ -336,12 +331,18 @@ pub fn dft_bin_complex(x: &[Complex64], ts_s: f64, f_hz: f64) -> Complex64 {
     if x.is_empty() {
         return Complex64::new(0.0, 0.0);
     }
-    let sum: Complex64 = x
-        .iter()
+    dft_sum(x, ts_s, f_hz) / x.len() as f64
+}
+
+/// `sum_n x[n] exp(-j 2 pi f_hz n ts_s)`, unscaled, for real or complex `x`.
+fn dft_sum<T: Copy>(x: &[T], ts_s: f64, f_hz: f64) -> Complex64
+where
+    Complex64: std::ops::Mul<T, Output = Complex64>,
+{
+    x.iter()
         .enumerate()
         .map(|(n, &v)| rotor(-f_hz * ts_s, n) * v)
-        .sum();
-    sum / x.len() as f64
+        .sum()
 }
 
 /// `exp(j 2 pi cycles_per_sample n)`, with the phase reduced to one turn
