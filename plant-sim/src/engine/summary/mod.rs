@@ -13,7 +13,7 @@
 //! left out; the trip is reported in [`Summary::fault`].
 //!
 //! Each segment's four channels `i_d, i_q, v_d, v_q` \[pu\], every control
-//! period, go to [`estimate_oscillation`] jointly (shared poles, each
+//! period, go to [`estimate_oscillation`](crate::analysis::oscillation::estimate_oscillation) jointly (shared poles, each
 //! channel normalised to unit RMS). `dominant_hz` is the frequency of the
 //! most energetic mode in 1 Hz..1 kHz as seen in dq (the Table I grid's
 //! 160 Hz anti-resonance appears at 110 Hz and 210 Hz), `growth_per_s` its
