@@ -40,7 +40,8 @@
 //!    finite measurements (step 1) a non-finite value can only come from a
 //!    non-finite state, and every state reaches `e_r` the same tick through
 //!    arithmetic, which keeps a NaN or an infinity non-finite (the VA
-//!    sections, the feedforward filter while it is used, the PI integrator
+//!    sections, the IMC's among them its feedforward filter in every mode,
+//!    the voltage feedforward filter while it is used, the PI integrator
 //!    and last error, the angle through `sin`, `cos`, `E`'s integrator
 //!    through `E`), except two: the outer loops' filter, which reaches
 //!    `e_r` only through the clamps of the frequency and of `E`'s
@@ -48,7 +49,7 @@
 //!    integrator itself cannot hold a NaN past one tick: the clamp writes
 //!    its bound); and the phase-peak cut, which reaches only the compare
 //!    of the current limit (a NaN there would switch the limit off). A
-//!    feedforward filter whose output is not used (`f_ff` off or
+//!    voltage feedforward filter whose output is not used (`f_ff` off or
 //!    unfiltered) may hold a NaN unseen until a retune uses it; that tick
 //!    trips. So no output with the gates on is ever computed from a
 //!    non-finite value.
@@ -62,7 +63,7 @@ use crate::discretise::SectionState;
 use crate::discretise::Tustin;
 use crate::feedforward::{Feedforward, FeedforwardFilter};
 use crate::params::{check_power_references, Design, ParamError, Params};
-use crate::peak_limit::{PhasePeakLimit, PhasePeakState};
+use crate::peak_limit::{peak_of, PhasePeakLimit, PhasePeakState};
 use crate::power_loops::{PowerLoopGains, PowerLoopState};
 use crate::real::{max2, min2, sin_cos, wrap_angle, Real};
 use crate::supervisor::{ticks, Pll, PllState, Ramp, RestartBudget, Supervisor};
@@ -205,6 +206,10 @@ pub struct Controller<T> {
     /// The references set by the caller; `p_r_pu`, `q_r_pu` follow them
     /// through the ramp.
     target_pq_pu: Complex<T>,
+    /// Whether the references in force may differ from those set: the
+    /// ramp runs only then (set by every change of either, cleared by the
+    /// tick that reaches the targets).
+    ramping: bool,
     ramp: Ramp<T>,
     pll: Pll<T>,
     pll_state: PllState<T>,
@@ -284,6 +289,7 @@ impl<T: Real> Controller<T> {
             mode: Supervisor::Disabled,
             primed: false,
             target_pq_pu: Complex::new(T::zero(), T::zero()),
+            ramping: false,
             ramp: Ramp::new(design.supervisor.ramp_pu_per_s, design.ts_s),
             pll: Pll::new(
                 design.supervisor.f_pll_hz,
@@ -343,6 +349,7 @@ impl<T: Real> Controller<T> {
         self.state.power.omega_int_rad_s = d_omega_rad_s;
         self.p_r_pu = T::zero();
         self.q_r_pu = T::zero();
+        self.ramping = true;
         self.primed = false;
         self.mode = Supervisor::Running;
     }
@@ -365,6 +372,7 @@ impl<T: Real> Controller<T> {
         self.target_pq_pu = Complex::new(T::zero(), T::zero());
         self.p_r_pu = T::zero();
         self.q_r_pu = T::zero();
+        self.ramping = false;
         self.pll_state = PllState::default();
         self.restarts = RestartBudget::default();
         self.wait_left = 0;
@@ -410,6 +418,7 @@ impl<T: Real> Controller<T> {
     pub fn set_power_references(&mut self, p_r_pu: T, q_r_pu: T) -> Result<(), ParamError> {
         let (p, q) = check_power_references(p_r_pu, q_r_pu)?;
         self.target_pq_pu = Complex::new(p, q);
+        self.ramping = true;
         Ok(())
     }
 
@@ -486,23 +495,18 @@ impl<T: Real> Controller<T> {
         &self.va
     }
 
-    /// The measurement guard: one integer compare per value on the normal
-    /// path (`|x| <= limit` is false for NaN and for an infinity as well as
-    /// for a value out of range), and [`Self::classify`] only when one
-    /// fails.
+    /// The measurement guard: the largest phase-current and phase-voltage
+    /// magnitudes by integer compares of the bit patterns
+    /// ([`Real::max_abs`]; the current's, `i_peak_a`, is the phase-peak
+    /// limit's sample too), then one integer compare per bound
+    /// (`|x| <= limit` is false for NaN and for an infinity as well as for
+    /// a value out of range), and [`Self::classify`] only when one fails.
     #[inline(always)]
-    fn check(&self, m: &Measurements<T>) -> Option<Fault> {
+    fn check(&self, m: &Measurements<T>, i_peak_a: T) -> Option<Fault> {
         let lim = &self.design.limits;
-        let (i_max, v_max) = (lim.i_trip_a, lim.v_meas_max_v);
-        let [ia, ib, ic] = m.i_abc_a;
-        let [va, vb, vc] = m.v_abc_v;
         // Non-short-circuit `&`: no branch between the compares.
-        let ok = ia.abs_within_bits(i_max)
-            & ib.abs_within_bits(i_max)
-            & ic.abs_within_bits(i_max)
-            & va.abs_within_bits(v_max)
-            & vb.abs_within_bits(v_max)
-            & vc.abs_within_bits(v_max)
+        let ok = i_peak_a.abs_within_bits(lim.i_trip_a)
+            & peak_of(&m.v_abc_v).abs_within_bits(lim.v_meas_max_v)
             & m.v_dc_v.within_bits(lim.v_dc_min_v, lim.v_dc_max_v);
         if ok {
             None
@@ -543,10 +547,11 @@ impl<T: Real> Controller<T> {
     /// One control period. Never panics; see the module docs for the chain.
     pub fn tick(&mut self, m: &Measurements<T>) -> Output<T> {
         self.restarts.tick();
-        let fault = match self.mode {
-            Supervisor::Latched { fault } => return safe_output(Status::Fault(fault)),
-            _ => self.check(m),
-        };
+        if let Supervisor::Latched { fault } = self.mode {
+            return safe_output(Status::Fault(fault));
+        }
+        let i_peak_a = peak_of(&m.i_abc_a);
+        let fault = self.check(m, i_peak_a);
         match (self.mode, fault) {
             (_, Some(f @ Fault::NonFiniteMeasurement)) | (Supervisor::Disabled, Some(f)) => {
                 self.mode = Supervisor::Latched { fault: f };
@@ -594,11 +599,14 @@ impl<T: Real> Controller<T> {
             }
             (Supervisor::Running, None) | (Supervisor::Latched { .. }, _) => {}
         }
-        let pq_r = self
-            .ramp
-            .tick(Complex::new(self.p_r_pu, self.q_r_pu), self.target_pq_pu);
-        self.p_r_pu = pq_r.re;
-        self.q_r_pu = pq_r.im;
+        if self.ramping {
+            let pq_r = self
+                .ramp
+                .tick(Complex::new(self.p_r_pu, self.q_r_pu), self.target_pq_pu);
+            self.p_r_pu = pq_r.re;
+            self.q_r_pu = pq_r.im;
+            self.ramping = pq_r != self.target_pq_pu;
+        }
         let d = &self.design;
         let v_base = d.bases.v_peak_v;
         let (inv_v_base, inv_i_base) = self.inv_bases;
@@ -664,7 +672,8 @@ impl<T: Real> Controller<T> {
         };
         let i_limited = va_limited || track_limited;
         self.state.current_limited = i_limited;
-        self.peak.tick(&mut self.state.peak, &m.i_abc_a, i_limited);
+        self.peak
+            .tick_peak(&mut self.state.peak, i_peak_a, i_limited);
 
         // Current loop with decoupling and feedforward, limited to the
         // modulator's linear range `V_dc/sqrt 3`, less `2^-16` of it: the
@@ -680,8 +689,13 @@ impl<T: Real> Controller<T> {
             rotor
         };
         let e_abc = inv_clarke(inv_park(e_r, rotor_out));
-        let max = max2(max2(e_abc[0], e_abc[1]), e_abc[2]);
-        let min = min2(min2(e_abc[0], e_abc[1]), e_abc[2]);
+        // One compare orders the first two legs, two more place the third.
+        let (hi, lo) = if e_abc[0] > e_abc[1] {
+            (e_abc[0], e_abc[1])
+        } else {
+            (e_abc[1], e_abc[0])
+        };
+        let (max, min) = (max2(hi, e_abc[2]), min2(lo, e_abc[2]));
         let v0 = -(max + min) * T::lit(0.5);
         // v_dc >= v_dc_min > 0 was checked above. With min-max injection
         // `|e_k + v0| <= (max - min)/2 <= (sqrt 3 / 2) |e_r|`, so

@@ -104,10 +104,13 @@ impl<T: Real> FeedforwardFilter<T> {
         // The filter runs in every mode so that a switch to `LowPass` starts
         // from the present voltage, not from zero.
         let filtered = self.section.tick(state, v);
-        match self.mode {
-            Feedforward::Off => Complex::new(T::zero(), T::zero()),
-            Feedforward::LowPass { .. } => filtered,
-            Feedforward::Unfiltered => v,
+        // The filtered mode first: one compare on the usual path.
+        if let Feedforward::LowPass { .. } = self.mode {
+            filtered
+        } else if self.mode == Feedforward::Off {
+            Complex::new(T::zero(), T::zero())
+        } else {
+            v
         }
     }
 

@@ -30,8 +30,9 @@
 //! force, so after the cut the peaks sit on the target; the cut follows a
 //! fault within the sample that first exceeds it. Below the limit `s = 1`
 //! exactly and the control law is unchanged bit for bit
-//! (`I_lim * 1 = I_lim`). Per tick: three absolute values, compares and
-//! counters; a division only in a tick that cuts and at a period's end (by
+//! (`I_lim * 1 = I_lim`). Per tick: an integer max of the magnitudes
+//! (shared with the measurement check), two counters and integer compares;
+//! a division only in a tick that cuts and at a period's end (by
 //! `p > I_lim > 0` or `P > 0`).
 //!
 //! ```
@@ -46,7 +47,7 @@
 //! assert!((st.scale() - 0.8).abs() < 1e-6);
 //! ```
 
-use crate::real::{clamp, max2, Real};
+use crate::real::{clamp, Real};
 use crate::transforms::Abc;
 
 /// Smallest scale of the limit: at most a 50 % cut, whatever was measured
@@ -58,6 +59,14 @@ pub const SCALE_MIN: f64 = 0.5;
 pub fn period_ticks<T: Real>(omega_base_rad_s: T, ts_s: T) -> u32 {
     let n = (T::lit(core::f64::consts::TAU) / (omega_base_rad_s * ts_s) + T::lit(0.5)).floor();
     n.to_u32().unwrap_or(1).max(1)
+}
+
+/// The largest phase-current magnitude `max_k |i_k|` of a sample \[A\], by
+/// integer compares of the bit patterns ([`Real::max_abs`]: exact for
+/// finite values, NaN if one is NaN).
+#[inline(always)]
+pub fn peak_of<T: Real>(i_abc: &Abc<T>) -> T {
+    i_abc[0].max_abs(i_abc[1]).max_abs(i_abc[2])
 }
 
 /// Coefficients (`Copy`).
@@ -104,24 +113,43 @@ impl<T: Real> PhasePeakLimit<T> {
     /// the current was limited, and updates the scale (module docs).
     #[inline(always)]
     pub fn tick(&self, st: &mut PhasePeakState<T>, i_abc: &Abc<T>, limited: bool) {
-        let p = max2(max2(i_abc[0].abs(), i_abc[1].abs()), i_abc[2].abs());
-        st.peak_a = max2(st.peak_a, p);
+        self.tick_peak(st, peak_of(i_abc), limited);
+    }
+
+    /// [`Self::tick`] with the sample's largest phase current
+    /// `p = max_k |i_k|` \[A\] already at hand (finite), as the
+    /// controller's measurement check computes it. On a tick that is not
+    /// limited and ends no period: an integer max, two counters and two
+    /// compares.
+    #[inline(always)]
+    pub fn tick_peak(&self, st: &mut PhasePeakState<T>, p_a: T, limited: bool) {
+        st.peak_a = st.peak_a.max_abs(p_a);
         st.ticks += 1;
-        st.limited_ticks += u32::from(limited);
-        if limited && p > self.i_lim_a {
-            // p > i_lim > 0.
-            st.cut = self.cut_for(st, p);
+        if limited {
+            st.limited_ticks += 1;
+            // p > i_lim (both non-negative): one integer compare.
+            if !p_a.abs_within_bits(self.i_lim_a) {
+                // p > i_lim > 0.
+                st.cut = self.cut_for(st, p_a);
+            }
         }
         if st.ticks >= self.period_ticks {
-            if 2 * st.limited_ticks < self.period_ticks {
-                st.cut = T::zero();
-            } else if st.peak_a > T::zero() && st.peak_a <= self.i_lim_a {
-                st.cut = self.cut_for(st, st.peak_a);
-            }
-            st.peak_a = T::zero();
-            st.ticks = 0;
-            st.limited_ticks = 0;
+            self.end_period(st);
         }
+    }
+
+    /// A period's end: the rise (or the return to 1) of the scale, and a
+    /// new period. Once a period, so out of the tick's line.
+    #[inline(never)]
+    fn end_period(&self, st: &mut PhasePeakState<T>) {
+        if 2 * st.limited_ticks < self.period_ticks {
+            st.cut = T::zero();
+        } else if st.peak_a > T::zero() && st.peak_a <= self.i_lim_a {
+            st.cut = self.cut_for(st, st.peak_a);
+        }
+        st.peak_a = T::zero();
+        st.ticks = 0;
+        st.limited_ticks = 0;
     }
 
     /// `1 - clamp(s I_lim / p, s_min, 1)`, for `p > 0`.

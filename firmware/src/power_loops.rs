@@ -62,6 +62,14 @@ pub struct PowerLoopGains<T> {
     /// The virtual admittance at `omega_base`, `1 / (R_v + j X_v)` \[pu\]:
     /// the power-angle curve the angle loop follows while current-limited.
     pub y_v_pu: Complex<T>,
+    /// Combined at design time, so that a tick neither adds nor multiplies
+    /// constants: `k_pp + R_a^p`, `k_ip T_s`, `k_iq T_s`, and `E`'s
+    /// integrator clamp `[E_min - E_0, E_max - E_0]`.
+    k_omega: T,
+    k_ip_ts: T,
+    k_iq_ts: T,
+    e_int_min_pu: T,
+    e_int_max_pu: T,
 }
 
 /// Below this PCC voltage \[pu\] its angle is no reference: while
@@ -122,11 +130,18 @@ impl<T: Real> PowerLoopGains<T> {
         } else {
             None
         };
+        let (k_pp, r_a_p) = (alpha_rad_s / k, alpha_rad_s / k);
+        let (k_ip, k_iq) = (alpha_rad_s * alpha_rad_s / k, alpha_rad_s / k);
         Self {
-            k_pp: alpha_rad_s / k,
-            r_a_p: alpha_rad_s / k,
-            k_ip: alpha_rad_s * alpha_rad_s / k,
-            k_iq: alpha_rad_s / k,
+            k_pp,
+            r_a_p,
+            k_ip,
+            k_iq,
+            k_omega: k_pp + r_a_p,
+            k_ip_ts: k_ip * ts_s,
+            k_iq_ts: k_iq * ts_s,
+            e_int_min_pu: e_min_pu - e0_pu,
+            e_int_max_pu: e_max_pu - e0_pu,
             omega0_rad_s,
             e0_pu,
             e_min_pu,
@@ -245,7 +260,7 @@ impl<T: Real> PowerLoopGains<T> {
             (p_r - p, q_r - q)
         };
         let dw_max = self.d_omega_max_rad_s;
-        let d_omega = clamp_sym((self.k_pp + self.r_a_p) * e_p + st.omega_int_rad_s, dw_max);
+        let d_omega = clamp_sym(self.k_omega * e_p + st.omega_int_rad_s, dw_max);
         let omega = self.omega0_rad_s + d_omega;
         let out = PowerLoopOutput {
             theta_rad: st.theta_rad,
@@ -254,11 +269,11 @@ impl<T: Real> PowerLoopGains<T> {
             p_pu: p,
             q_pu: q,
         };
-        st.omega_int_rad_s = clamp_sym(st.omega_int_rad_s + self.k_ip * e_p * self.ts_s, dw_max);
+        st.omega_int_rad_s = clamp_sym(st.omega_int_rad_s + self.k_ip_ts * e_p, dw_max);
         st.e_int_pu = clamp(
-            st.e_int_pu + self.k_iq * e_q * self.ts_s,
-            self.e_min_pu - self.e0_pu,
-            self.e_max_pu - self.e0_pu,
+            st.e_int_pu + self.k_iq_ts * e_q,
+            self.e_int_min_pu,
+            self.e_int_max_pu,
         );
         st.theta_rad = wrap_angle(st.theta_rad + omega * self.ts_s);
         out

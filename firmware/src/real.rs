@@ -38,6 +38,14 @@ pub trait Real: Float + FloatConst + Debug + Default + Send + Sync + 'static {
     /// `|self| <= max` for finite `max >= 0`, false for NaN, by one integer
     /// compare of the bit patterns with the sign cleared.
     fn abs_within_bits(self, max: Self) -> bool;
+    /// `|self| < max` for finite `max >= 0`, false for NaN: as
+    /// [`Self::abs_within_bits`], strict.
+    fn abs_below_bits(self, max: Self) -> bool;
+    /// `max(|self|, |other|)` by one integer compare of the bit patterns
+    /// with the signs cleared: exactly the larger magnitude (as `+x`) for
+    /// non-NaN operands; a NaN operand gives a NaN (its magnitude bits lie
+    /// above infinity's), so a bound checked on the result catches it.
+    fn max_abs(self, other: Self) -> Self;
     /// `k` in this type (rounded to nearest; exact for `|k| <= 2^24`).
     fn of_i32(k: i32) -> Self;
     /// `1 / sqrt(self)` for `self > 0`.
@@ -85,6 +93,15 @@ macro_rules! integer_paths {
         #[inline(always)]
         fn abs_within_bits(self, max: Self) -> bool {
             (self.to_bits() & $abs_mask) <= max.to_bits()
+        }
+        #[inline(always)]
+        fn abs_below_bits(self, max: Self) -> bool {
+            (self.to_bits() & $abs_mask) < max.to_bits()
+        }
+        #[inline(always)]
+        fn max_abs(self, other: Self) -> Self {
+            let (a, b) = (self.to_bits() & $abs_mask, other.to_bits() & $abs_mask);
+            <$t>::from_bits(if a > b { a } else { b })
         }
     };
 }
@@ -289,13 +306,18 @@ pub fn min2<T: Real>(a: T, b: T) -> T {
     }
 }
 
-/// Wraps an angle into `[-pi, pi)` without a loop. An angle at most one
-/// turn outside (`-3 pi <= x < 3 pi`: one in range advanced by less than a
-/// turn, as every tick does) takes one compare-and-select step; any other
-/// finite angle one `floor`. NaN stays NaN.
+/// Wraps an angle into `[-pi, pi)` without a loop. An angle inside
+/// (`|x| < pi`, the usual case) takes one integer compare
+/// ([`Real::abs_below_bits`]); one at most one turn outside
+/// (`-3 pi <= x < 3 pi`: one in range advanced by less than a turn, as
+/// every tick does) one compare-and-select step more; any other finite
+/// angle one `floor`. NaN stays NaN.
 #[inline]
 pub fn wrap_angle<T: Real>(x: T) -> T {
     let (pi, two_pi) = (T::PI(), T::PI() + T::PI());
+    if x.abs_below_bits(pi) {
+        return x;
+    }
     let y = if x >= pi {
         x - two_pi
     } else if x < -pi {
@@ -330,6 +352,32 @@ mod tests {
         }
         assert!(worst64 < 2e-15, "f64 error {worst64}");
         assert!(worst32 < 4e-7, "f32 error {worst32}");
+    }
+
+    #[test]
+    fn max_abs_is_the_larger_magnitude_and_a_nan_stays_a_nan() {
+        let xs = [
+            0.0f32,
+            -0.0,
+            1.5,
+            -2.5,
+            f32::MIN_POSITIVE,
+            -1e-40,
+            3.0e38,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+        ];
+        for a in xs {
+            for b in xs {
+                let want = if a.abs() > b.abs() { a.abs() } else { b.abs() };
+                assert_eq!(a.max_abs(b).to_bits(), want.to_bits(), "{a} {b}");
+                if b.is_sign_positive() {
+                    assert_eq!(a.abs_below_bits(b), a.abs() < b, "{a} {b}");
+                }
+            }
+            assert!(a.max_abs(f32::NAN).is_nan() && (-f32::NAN).max_abs(a).is_nan());
+            assert!(!f32::NAN.abs_below_bits(f32::INFINITY));
+        }
     }
 
     #[test]

@@ -134,12 +134,34 @@ impl<T: Real> VaContinuous<T> {
 
     /// Tustin-discretised coefficients.
     pub fn discretise(&self, tustin: &Tustin<T>) -> VirtualAdmittance<T> {
+        // `g_e = F x - x` with the filtered `F x`, `-x` without feedforward,
+        // 0 unfiltered (`VirtualAdmittance::tick`).
+        let a_over_k_p = self.a * self.inv_k_p;
+        let (d_x, r_x, f_d, f_a) = match self.feedforward {
+            Feedforward::LowPass { .. } => (
+                self.d - self.inv_k_p,
+                self.r_a + a_over_k_p,
+                self.inv_k_p,
+                a_over_k_p,
+            ),
+            Feedforward::Off => (
+                self.d - self.inv_k_p,
+                self.r_a + a_over_k_p,
+                T::zero(),
+                T::zero(),
+            ),
+            Feedforward::Unfiltered => (self.d, self.r_a, T::zero(), T::zero()),
+        };
         VirtualAdmittance {
             design: self.design,
             d: self.d,
             inv_k_p: self.inv_k_p,
             a_over_k_p: self.a * self.inv_k_p,
             r_a: self.r_a,
+            d_x,
+            r_x,
+            f_d,
+            f_a,
             ff: FeedforwardFilter::new(self.feedforward, tustin),
             s_a: tustin.real_section(-self.a, T::one()),
             s_c: tustin.section(self.c),
@@ -228,6 +250,13 @@ pub struct VirtualAdmittance<T> {
     inv_k_p: T,
     a_over_k_p: T,
     r_a: Complex<T>,
+    /// The tick's coefficients ([`Self::tick`]): of `x` directly and into
+    /// the real-pole section, and of the feedforward filter's output `F x`
+    /// directly and into that section, for the feedforward mode in use.
+    d_x: T,
+    r_x: Complex<T>,
+    f_d: T,
+    f_a: T,
     ff: FeedforwardFilter<T>,
     s_a: RealSection<T>,
     s_c: Section<T>,
@@ -260,24 +289,28 @@ impl<T: Real> VirtualAdmittance<T> {
         self.ff.mode()
     }
 
-    #[inline(always)]
-    fn g_e(&self, state: &mut SectionState<T>, x: Complex<T>) -> Complex<T> {
-        // `FeedforwardFilter::tick` returns 0, the filtered x, or x itself.
-        self.ff.tick(state, x) - x
-    }
-
     /// One step: `i_r = G_va x` for the EMF error `x = v_r - v` (not limited).
+    ///
+    /// The IMC form is `d x + g_e / k_p + S_a(r_a x - (a/k_p) g_e) + S_c x`
+    /// with `g_e = G_e x` the feedforward's error: `F x - x` with the
+    /// low-pass `F`, `-x` without feedforward, 0 unfiltered. Its terms are
+    /// gathered at design time into
+    /// `d_x x + f_d (F x) + S_a(r_x x - f_a (F x)) + S_c x`: low-pass
+    /// `d_x = d - 1/k_p`, `r_x = r_a + a/k_p`, `f_d = 1/k_p`, `f_a = a/k_p`;
+    /// off the same with `f_d = f_a = 0`; unfiltered `d_x = d`, `r_x = r_a`,
+    /// `f_d = f_a = 0`. So a tick forms no `g_e` and does not branch on the
+    /// mode; the filter runs in every mode (a switch to the low-pass is
+    /// bumpless), and a non-finite filter state reaches the output in
+    /// every mode (`0 * NaN` is NaN), so the output guard sees it.
     #[inline(always)]
     pub fn tick(&self, state: &mut VaState<T>, x: Complex<T>) -> Complex<T> {
         let y_c = self.s_c.tick(&mut state.s_c, x);
         match self.design {
             VaDesign::Conventional => y_c,
             VaDesign::Imc => {
-                let g_e = self.g_e(&mut state.ff, x);
-                let y_a = self
-                    .s_a
-                    .tick(&mut state.s_a, self.r_a * x - g_e * self.a_over_k_p);
-                x * self.d + g_e * self.inv_k_p + y_a + y_c
+                let f_x = self.ff.section.tick(&mut state.ff, x);
+                let y_a = self.s_a.tick(&mut state.s_a, self.r_x * x - f_x * self.f_a);
+                x * self.d_x + f_x * self.f_d + y_a + y_c
             }
         }
     }
@@ -618,6 +651,10 @@ mod tests {
                 inv_k_p: f64::from(va32.inv_k_p),
                 a_over_k_p: f64::from(va32.a_over_k_p),
                 r_a: cast(va32.r_a),
+                d_x: f64::from(va32.d_x),
+                r_x: cast(va32.r_x),
+                f_d: f64::from(va32.f_d),
+                f_a: f64::from(va32.f_a),
                 ff: FeedforwardFilter {
                     mode: ff,
                     section: RealSection {

@@ -26,6 +26,9 @@
 # loops, VA, feedforward, PI, supervisor); code of `tick` itself is
 # classified by its source line. An instruction of a library routine
 # (`floorf`, `sqrtf`, ...) counts for the stage whose call reached it.
+# The sample's largest phase-current magnitude (`peak_of`), which the
+# measurement check and the phase-peak limit share, counts with the check
+# ("supervisor, ramp, PLL").
 
 import collections
 import json
@@ -83,7 +86,8 @@ OUTER = [
     (r"VirtualAdmittance<T>::steady_state$|FeedforwardFilter<T>::steady_state$", "priming (first tick)"),
     (r"FeedforwardFilter<T>::", "feedforward"),
     (r"CurrentController<T>::tick$", "PI + decoupling"),
-    (r"Ramp<T>::|RestartBudget::|Controller<T>::check$|Pll<T>::|safe_output$", "supervisor, ramp, PLL"),
+    (r"Ramp<T>::|RestartBudget::|Controller<T>::check$|Pll<T>::|safe_output$|::peak_of$", "supervisor, ramp, PLL"),
+    (r"PhasePeakLimit<T>::|PhasePeakState<T>::", "limits"),
     (r"::is_finite$", "output guard"),
     (r"::min2$|::max2$|::clamp$", "modulation"),
 ]
