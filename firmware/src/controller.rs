@@ -670,7 +670,8 @@ impl<T: Real> Controller<T> {
         } else {
             i_va
         };
-        let i_limited = va_limited || track_limited;
+        // Non-short-circuit `|`: both flags are at hand, no branch.
+        let i_limited = va_limited | track_limited;
         self.state.current_limited = i_limited;
         self.peak
             .tick_peak(&mut self.state.peak, i_peak_a, i_limited);

@@ -25,7 +25,7 @@ use std::sync::{Mutex, OnceLock};
 use std::time::{Duration, Instant};
 
 /// Most instructions one IMC tick may take, whatever the case.
-const IMC_BUDGET_INSTRUCTIONS: u32 = 800;
+const IMC_BUDGET_INSTRUCTIONS: u32 = 745;
 
 /// Ticks of each bit-exactness run (at least 20 000).
 const BIT_EXACT_TICKS: usize = 24_000;
