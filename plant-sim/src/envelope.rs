@@ -11,7 +11,7 @@
 //! period is kept), to a [`CaseResult`]: the peak phase current, the
 //! recovery time, pole slips, a trip, and the [`Outcome`] the map colours.
 
-use crate::engine::{Engine, EngineError, Sample, StatusCode};
+use crate::engine::{Engine, Sample, StatusCode};
 use crate::scenario::{Action, Scenario, ScenarioError};
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -455,25 +455,7 @@ impl Accumulator {
     }
 }
 
-/// Why a case could not be run.
-#[derive(Clone, Debug, PartialEq)]
-pub enum CaseError {
-    /// The case's scenario was refused.
-    Scenario(ScenarioError),
-    /// The engine stopped.
-    Engine(EngineError),
-}
-
-impl fmt::Display for CaseError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            CaseError::Scenario(e) => write!(f, "{e}"),
-            CaseError::Engine(e) => write!(f, "{e}"),
-        }
-    }
-}
-
-impl std::error::Error for CaseError {}
+pub use crate::error::CaseError;
 
 /// Whether `scenario` has an unbalanced source event; the time of the first.
 pub fn unbalanced_start_s(scenario: &Scenario) -> Option<f64> {

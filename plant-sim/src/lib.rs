@@ -5,6 +5,7 @@ pub mod analysis;
 pub mod columnar;
 pub mod engine;
 pub mod envelope;
+pub mod error;
 pub mod faults;
 pub mod figures;
 pub mod output;

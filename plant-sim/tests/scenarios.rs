@@ -104,9 +104,24 @@ const CLAIMS: &[Claim] = &[
     },
 ];
 
-fn check_segment(claim: &Claim, seg: &Segment, want: Expect) -> Result<(), String> {
-    let what = format!(
-        "{} [{} s, {} s) ({}): stable = {:?}, {:?} Hz, growth {:?} 1/s, max amplitude {:?} pu, saturated {}, tripped {}",
+/// Whether `seg` shows what `want` asks.
+fn holds(seg: &Segment, want: Expect) -> bool {
+    match want {
+        Expect::Stable => seg.stable == Some(true),
+        Expect::Unstable { lo_hz, hi_hz } => {
+            seg.stable == Some(false)
+                && seg.detected
+                && seg
+                    .dominant_hz
+                    .is_some_and(|f| (lo_hz..=hi_hz).contains(&f))
+        }
+    }
+}
+
+/// What a failed claim on `seg` says.
+fn failure(claim: &Claim, seg: &Segment, want: Expect) -> String {
+    format!(
+        "expected {want:?}: {} [{} s, {} s) ({}): stable = {:?}, {:?} Hz, growth {:?} 1/s, max amplitude {:?} pu, saturated {}, tripped {}",
         claim.scenario,
         seg.t_start_s,
         seg.t_end_s,
@@ -117,20 +132,7 @@ fn check_segment(claim: &Claim, seg: &Segment, want: Expect) -> Result<(), Strin
         seg.max_amplitude_pu,
         seg.saturated,
         seg.tripped
-    );
-    match want {
-        Expect::Stable if seg.stable == Some(true) => Ok(()),
-        Expect::Unstable { lo_hz, hi_hz }
-            if seg.stable == Some(false)
-                && seg.detected
-                && seg
-                    .dominant_hz
-                    .is_some_and(|f| (lo_hz..=hi_hz).contains(&f)) =>
-        {
-            Ok(())
-        }
-        _ => Err(format!("expected {want:?}: {what}")),
-    }
+    )
 }
 
 fn check(claim: &Claim, summary: &Summary) -> Vec<String> {
@@ -141,7 +143,8 @@ fn check(claim: &Claim, summary: &Summary) -> Vec<String> {
             .iter()
             .find(|s| (s.t_start_s - t).abs() < 1e-9)
         {
-            Some(seg) => failures.extend(check_segment(claim, seg, want).err()),
+            Some(seg) if !holds(seg, want) => failures.push(failure(claim, seg, want)),
+            Some(_) => {}
             None => failures.push(format!("{}: no segment starts at {t} s", claim.scenario)),
         }
     }

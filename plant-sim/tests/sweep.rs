@@ -3,7 +3,7 @@
 
 use plant_sim::columnar::{merge_parquet, read_table, write_table};
 use plant_sim::sweep::map::stability_map;
-use plant_sim::sweep::{merge_csv, run_cases, Cell, Shard, Spec, Table};
+use plant_sim::sweep::{merge_csv, run_cases, Cell, Shard, Spec, SweepError, Table, TableError};
 use std::path::{Path, PathBuf};
 
 fn spec_path(name: &str) -> PathBuf {
@@ -61,10 +61,16 @@ fn four_shards_merged_are_byte_for_byte_the_unsharded_table() {
     assert_eq!(a, b);
     let _ = std::fs::remove_dir_all(&dir);
     // A missing shard or a duplicated one is refused.
-    assert!(merge_csv(&parts[..3], Some(50)).is_err());
+    assert!(matches!(
+        merge_csv(&parts[..3], Some(50)),
+        Err(SweepError::CaseMissing { .. })
+    ));
     let mut twice = parts.clone();
     twice.push(parts[0].clone());
-    assert!(merge_csv(&twice, None).is_err());
+    assert!(matches!(
+        merge_csv(&twice, None),
+        Err(SweepError::CaseTwice { .. })
+    ));
 }
 
 #[test]
@@ -114,7 +120,10 @@ fn shards_merged_and_read_back_draw_the_map_of_the_unsharded_sweep() {
     );
     // A CSV of another spec is refused, naming the header.
     let other = Table::from_csv("case,x\n0,1\n", spec.columns()).unwrap_err();
-    assert!(other.contains("header"), "{other}");
+    assert!(
+        matches!(&other, TableError::Header { header, .. } if header == "case,x"),
+        "{other}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -168,34 +177,44 @@ fn bad_specs_are_refused_naming_the_problem() {
         std::fs::write(&p, text).unwrap();
         p
     };
-    for (text, needle) in [
-        ("base = \"x.toml\"\n", "axes"),
+    for (text, field, needle) in [
+        // Not valid for the spec's schema: the TOML parser names the place.
+        ("base = \"x.toml\"\n", "", "missing field `axes`"),
         (
             "base = \"x.toml\"\n[[axes]]\nkey = \"grid.scr\"\nvalues = [1]\nlinear = { from = 1, to = 2, n = 2 }\n",
+            "axes[0]",
             "exactly one",
         ),
         (
             "base = \"x.toml\"\ncombine = \"zip\"\n[[axes]]\nkey = \"a.b\"\nvalues = [1, 2]\n[[axes]]\nkey = \"a.c\"\nvalues = [1]\n",
+            "combine",
             "equal length",
         ),
-        ("base = \"x.toml\"\n[[axes]]\nkey = \"grid.\"\nvalues = [1]\n", "key"),
+        ("base = \"x.toml\"\n[[axes]]\nkey = \"grid.\"\nvalues = [1]\n", "axes[0].key", "key"),
         // Sizes that would not fit in memory are refused before anything
         // is allocated.
         (
             "base = \"x.toml\"\n[[axes]]\nkey = \"grid.scr\"\nlog = { from = 1, to = 2, n = 100000000000 }\n",
+            "axes[0]",
             "cases a spec may hold",
         ),
         (
             "base = \"x.toml\"\n[[axes]]\nkey = \"grid.scr\"\nlinear = { from = 1, to = 2, n = 100000 }\n[[axes]]\nkey = \"converter.f_ff_hz\"\nlinear = { from = 1, to = 2, n = 100000 }\n[[axes]]\nkey = \"operating_point.p_r_pu\"\nlinear = { from = 0, to = 1, n = 100000 }\n",
+            "axes",
             "100000 x 100000 x 100000",
         ),
         (
             "base = \"x.toml\"\nband_points = 1000000000\n[[axes]]\nkey = \"grid.scr\"\nvalues = [1]\n",
             "band_points",
+            "band_points",
         ),
     ] {
-        let e = Spec::load(&write(text)).unwrap_err().to_string();
-        assert!(e.contains(needle), "{needle:?} not in {e}");
+        let e = Spec::load(&write(text)).unwrap_err();
+        assert!(e.to_string().contains(needle), "{needle:?} not in {e}");
+        let SweepError::Spec(spec) = &e else {
+            panic!("not a spec error: {e}")
+        };
+        assert_eq!(spec.field.as_deref().unwrap_or(""), field, "{e}");
     }
     let _ = std::fs::remove_dir_all(dir);
 }

@@ -262,13 +262,10 @@ pub fn sweep(
     let s = Spec::load(&spec).map_err(|e| Raised::from(e).file(&spec).into_pyerr(py))?;
     let cases = s.cases(None);
     let table = py.detach(|| {
-        let pool = rayon::ThreadPoolBuilder::new()
+        rayon::ThreadPoolBuilder::new()
             .num_threads(jobs.unwrap_or(0))
-            .build();
-        match pool {
-            Ok(pool) => Ok(pool.install(|| run_cases(&s, &cases, || ()))),
-            Err(e) => Err(e.to_string()),
-        }
+            .build()
+            .map(|pool| pool.install(|| run_cases(&s, &cases, || ())))
     });
     let table = table.map_err(|e| Raised::simulation(&spec, e).into_pyerr(py))?;
     let mut columns = Vec::with_capacity(table.columns.len());

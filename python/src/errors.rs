@@ -128,7 +128,14 @@ impl From<OverrideError> for Raised {
 
 impl From<SweepError> for Raised {
     fn from(e: SweepError) -> Self {
-        Self::new("SweepError", e.to_string(), e.0)
+        match e {
+            SweepError::Spec(e) => {
+                let mut r = Self::new("SweepError", e.to_string(), e.reason.clone()).file(&e.file);
+                r.field = e.field;
+                r
+            }
+            e => Self::new("SweepError", e.to_string(), e.to_string()),
+        }
     }
 }
 

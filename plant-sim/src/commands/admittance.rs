@@ -1,7 +1,7 @@
 //! `plant-sim admittance`: the converter's dq admittance of a scenario, by
 //! one of three methods, as CSV.
 
-use super::{fail, EXIT_BAD_INPUT, EXIT_FAILED};
+use super::{fail, ArgError, EXIT_BAD_INPUT, EXIT_FAILED};
 use clap::ValueEnum;
 use gfm_firmware::{Feedforward, Real};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -300,11 +300,15 @@ pub fn main(args: &AdmittanceArgs) -> ExitCode {
         }
         w.flush()
     };
-    let result = match &args.out {
-        Some(path) => std::fs::File::create(path)
-            .and_then(|mut f| write(&mut f))
-            .map_err(|e| format!("{}: {e}", path.display())),
-        None => write(&mut std::io::stdout().lock()).map_err(|e| format!("standard output: {e}")),
+    let (result, to) = match &args.out {
+        Some(path) => (
+            std::fs::File::create(path).and_then(|mut f| write(&mut f)),
+            path.display().to_string(),
+        ),
+        None => (
+            write(&mut std::io::stdout().lock()),
+            "standard output".to_owned(),
+        ),
     };
     match result {
         Ok(()) => {
@@ -313,7 +317,7 @@ pub fn main(args: &AdmittanceArgs) -> ExitCode {
             }
             ExitCode::SUCCESS
         }
-        Err(e) => fail(EXIT_FAILED, e),
+        Err(e) => fail(EXIT_FAILED, format!("{to}: {e}")),
     }
 }
 
@@ -374,7 +378,7 @@ impl Delay {
 }
 
 /// `0.000375` (seconds) or `1.5Ts` (control periods; `ts`, `T_s` too).
-fn parse_tau_d(text: &str) -> Result<Delay, String> {
+fn parse_tau_d(text: &str) -> Result<Delay, ArgError> {
     let t = text.trim();
     let lower = t.to_ascii_lowercase();
     let (number, periods) = match lower
@@ -384,9 +388,10 @@ fn parse_tau_d(text: &str) -> Result<Delay, String> {
         Some(n) => (n.trim_end().trim_end_matches('*').trim_end(), true),
         None => (lower.as_str(), false),
     };
-    let x: f64 = number
-        .parse()
-        .map_err(|_| format!("`{t}`: give seconds (0.000375) or control periods (1.5Ts)"))?;
+    let x: f64 = number.parse().map_err(|_| ArgError {
+        given: t.to_owned(),
+        expected: "give seconds (0.000375) or control periods (1.5Ts)",
+    })?;
     Ok(if periods {
         Delay::Periods(x)
     } else {
@@ -405,6 +410,8 @@ mod delay_tests {
             assert_eq!(parse_tau_d(p), Ok(Delay::Periods(1.5)), "{p}");
         }
         assert_eq!(Delay::Periods(1.5).seconds(250e-6), 375e-6);
-        assert!(parse_tau_d("1.5 periods").unwrap_err().contains("1.5Ts"));
+        let e = parse_tau_d("1.5 periods").unwrap_err();
+        assert_eq!(e.given, "1.5 periods");
+        assert!(e.to_string().contains("1.5Ts"), "{e}");
     }
 }

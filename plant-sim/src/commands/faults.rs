@@ -1,7 +1,7 @@
 //! `plant-sim faults`: the closed-loop sensor-fault injection campaign
 //! ([`plant_sim::faults`]), in parallel, as a table and JSON.
 
-use super::{fail, progress_bar, EXIT_BAD_INPUT, EXIT_FAILED};
+use super::{fail, progress_bar, ArgError, WorkError, EXIT_BAD_INPUT, EXIT_FAILED};
 use plant_sim::faults::{cases, run_case, summarise, CaseReport, KINDS};
 use rayon::prelude::*;
 use std::path::PathBuf;
@@ -79,12 +79,13 @@ pub struct FaultsArgs {
     pub json: Option<PathBuf>,
 }
 
-fn parse_count(s: &str) -> Result<u64, String> {
-    let x: f64 = s.parse().map_err(|e| format!("{s:?}: {e}"))?;
-    if (1.0..=1e12).contains(&x) && x.fract() == 0.0 {
-        Ok(x as u64)
-    } else {
-        Err(format!("{s:?}: a whole number of ticks in [1, 1e12]"))
+fn parse_count(s: &str) -> Result<u64, ArgError> {
+    match s.parse::<f64>() {
+        Ok(x) if (1.0..=1e12).contains(&x) && x.fract() == 0.0 => Ok(x as u64),
+        _ => Err(ArgError {
+            given: s.to_owned(),
+            expected: "a whole number of ticks in [1, 1e12] (1e7, 250000)",
+        }),
     }
 }
 
@@ -108,9 +109,14 @@ pub fn main(args: &FaultsArgs) -> ExitCode {
         total,
         "faults [{elapsed_precise}] {wide_bar} {human_pos}/{human_len} ticks, ETA {eta}",
     );
-    let results: Vec<Result<CaseReport, String>> = all
+    let results: Vec<Result<CaseReport, WorkError>> = all
         .par_iter()
-        .map(|c| run_case(c, &|n| bar.inc(n)).map_err(|e| format!("{}: {e}", c.name)))
+        .map(|c| {
+            run_case(c, &|n| bar.inc(n)).map_err(|e| WorkError::Case {
+                case: c.name.clone(),
+                source: e.into(),
+            })
+        })
         .collect();
     bar.finish_and_clear();
     let mut reports = Vec::new();

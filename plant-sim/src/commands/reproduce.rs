@@ -1,7 +1,7 @@
 //! `plant-sim reproduce`: every figure of the paper's Sections III–V that
 //! the simulator can make, as PNG, SVG and CSV, and `index.md`.
 
-use super::{fail, progress_bar, report_failures, EXIT_BAD_INPUT, EXIT_FAILED};
+use super::{fail, progress_bar, report_failures, WorkError, EXIT_BAD_INPUT, EXIT_FAILED};
 use plant_sim::figures::index::{index_md, Made};
 use plant_sim::figures::{self, Figure, Inputs, Size, ALL};
 use rayon::prelude::*;
@@ -75,12 +75,21 @@ struct Done {
     wall_s: f64,
 }
 
-fn make(id: &str, f: figures::FigureFn, inputs: &Inputs, out: &Path) -> Result<Done, String> {
+fn make(id: &str, f: figures::FigureFn, inputs: &Inputs, out: &Path) -> Result<Done, WorkError> {
     let started = Instant::now();
-    let figure = f(inputs).map_err(|e| format!("Fig. {id}: {e}"))?;
+    let figure = f(inputs).map_err(|source| WorkError::Figure {
+        id: id.to_owned(),
+        source,
+    })?;
     let csv = out.join(format!("{id}.csv"));
-    figures::csv::write_file(&csv, &figure).map_err(|e| format!("{}: {e}", csv.display()))?;
-    let drawn = plant_sim::render::draw(&figure, out).map_err(|e| format!("Fig. {id}: {e}"))?;
+    figures::csv::write_file(&csv, &figure).map_err(|source| WorkError::Write {
+        path: csv.clone(),
+        source,
+    })?;
+    let drawn = plant_sim::render::draw(&figure, out).map_err(|source| WorkError::Draw {
+        id: id.to_owned(),
+        source,
+    })?;
     let name = |p: &Path| {
         p.file_name()
             .map_or_else(String::new, |n| n.to_string_lossy().into_owned())
@@ -158,7 +167,7 @@ pub fn main(args: &ReproduceArgs) -> ExitCode {
         chosen.len() as u64,
         "reproduce [{elapsed_precise}] {wide_bar} {pos}/{len} {msg}",
     );
-    let results: Vec<Result<Done, String>> = chosen
+    let results: Vec<Result<Done, WorkError>> = chosen
         .par_iter()
         .map(|(id, f)| {
             let r = make(id, *f, &inputs, &args.out);

@@ -1,7 +1,7 @@
 //! `plant-sim ride-through-map`: every case of the ride-through envelope,
 //! run in parallel, as one figure and one CSV per VA design and grid.
 
-use super::{fail, progress_bar, report_failures, EXIT_BAD_INPUT, EXIT_FAILED};
+use super::{fail, progress_bar, report_failures, WorkError, EXIT_BAD_INPUT, EXIT_FAILED};
 use plant_sim::envelope::{run_case, CaseResult, Envelope, Outcome, CRITERIA};
 use plant_sim::render::{draw_outcome_map, OutcomeMap};
 use rayon::prelude::*;
@@ -130,10 +130,13 @@ pub fn main(args: &RideThroughMapArgs) -> ExitCode {
         cases.len() as u64,
         "ride-through-map [{elapsed_precise}] {wide_bar} {pos}/{len} cases, ETA {eta} {msg}",
     );
-    let results: Vec<Result<CaseResult, String>> = cases
+    let results: Vec<Result<CaseResult, WorkError>> = cases
         .par_iter()
         .map(|c| {
-            let r = run_case(&env, c, &CRITERIA).map_err(|e| format!("{}: {e}", env.case_name(c)));
+            let r = run_case(&env, c, &CRITERIA).map_err(|source| WorkError::Case {
+                case: env.case_name(c),
+                source,
+            });
             bar.inc(1);
             r
         })

@@ -8,7 +8,7 @@ use plant_sim::engine::overview::{dq_of, Overview, PlotRecord};
 use plant_sim::engine::summary::{Summary, SummaryBuilder};
 use plant_sim::engine::{Engine, EngineError};
 use plant_sim::output::{csv_file, summary_json, summary_text, Background, SampleSink};
-use plant_sim::render::{draw_dq, full_figure, zoom_figure};
+use plant_sim::render::{draw_dq, full_figure, zoom_figure, PlotError};
 use plant_sim::scenario::{Override, Scenario};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -113,7 +113,7 @@ pub fn main(args: &RunArgs) -> ExitCode {
         None => scenario,
     };
     if let Err(e) = check_resources(&scenario, args) {
-        return fail(EXIT_BAD_INPUT, format!("{}: {e}", scenario.file.display()));
+        return fail(EXIT_BAD_INPUT, e);
     }
     if let Err(code) = super::create_out_dir(&args.out) {
         return code;
@@ -139,6 +139,7 @@ pub fn main(args: &RunArgs) -> ExitCode {
             return fail(EXIT_FAILED, format!("{}: {e}", scenario.file.display()))
         }
         Err(RunError::Write(e)) => return fail(EXIT_FAILED, format!("{}: {e}", csv.display())),
+        Err(e @ RunError::TooLarge { .. }) => return fail(EXIT_BAD_INPUT, e),
     };
     let mut figures = Vec::new();
     if let Some(record) = &record {
@@ -192,24 +193,62 @@ const GIB: f64 = (1u64 << 30) as f64;
 /// `--max-output-gib`. The run itself streams: it holds only the summary's
 /// bounded accumulators and, with `--plot`, the bounded [`PlotRecord`],
 /// whatever its length.
-fn check_resources(scenario: &Scenario, args: &RunArgs) -> Result<(), String> {
+fn check_resources(scenario: &Scenario, args: &RunArgs) -> Result<(), RunError> {
     let ticks = scenario.ticks();
     let rows = ticks / args.decimate + 1;
     let csv_gib = rows as f64 * CSV_ROW_BYTES as f64 / GIB;
     if csv_gib.is_nan() || csv_gib > args.max_output_gib || args.max_output_gib.is_nan() {
-        return Err(format!(
-            "run.duration_s = {} s is {ticks} control periods: the CSV would be about {csv_gib:.3e} GiB \
-             ({rows} rows), above --max-output-gib {}; keep fewer rows with --decimate N, or shorten the run",
-            scenario.duration_s, args.max_output_gib
-        ));
+        return Err(RunError::TooLarge {
+            file: scenario.file.clone(),
+            duration_s: scenario.duration_s,
+            ticks,
+            rows,
+            csv_gib,
+            max_output_gib: args.max_output_gib,
+        });
     }
     Ok(())
 }
 
-/// Why a run stopped.
+/// Why a run was refused or stopped.
+#[derive(Debug)]
 enum RunError {
+    /// Its CSV would be above `--max-output-gib`.
+    TooLarge {
+        file: PathBuf,
+        duration_s: f64,
+        ticks: u64,
+        rows: u64,
+        csv_gib: f64,
+        max_output_gib: f64,
+    },
+    /// The engine stopped.
     Engine(EngineError),
+    /// The time series could not be written.
     Write(std::io::Error),
+}
+
+impl std::fmt::Display for RunError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::TooLarge {
+                file,
+                duration_s,
+                ticks,
+                rows,
+                csv_gib,
+                max_output_gib,
+            } => write!(
+                f,
+                "{}: run.duration_s = {duration_s} s is {ticks} control periods: the CSV would be \
+                 about {csv_gib:.3e} GiB ({rows} rows), above --max-output-gib {max_output_gib}; \
+                 keep fewer rows with --decimate N, or shorten the run",
+                file.display()
+            ),
+            Self::Engine(e) => write!(f, "{e}"),
+            Self::Write(e) => write!(f, "{e}"),
+        }
+    }
 }
 
 /// The run, streamed: every period goes to the summary accumulator (which
@@ -280,7 +319,7 @@ fn plot(
     record: &PlotRecord,
     summary: &Summary,
     out: &Path,
-) -> Result<Vec<PathBuf>, String> {
+) -> Result<Vec<PathBuf>, PlotError> {
     let mut written = Vec::new();
     let mut figures = vec![("dq", full_figure(scenario, record))];
     if let (Some(mut z), Some((a, b))) = (zoom_figure(scenario, summary), record.zoom_span_s()) {
@@ -290,7 +329,7 @@ fn plot(
     for (suffix, fig) in figures {
         for ext in ["png", "svg"] {
             let path = out.join(format!("{}-{suffix}.{ext}", scenario.name));
-            draw_dq(&path, record, &fig).map_err(|e| format!("{}: {e}", path.display()))?;
+            draw_dq(&path, record, &fig).map_err(|e| e.at(&path))?;
             written.push(path);
         }
     }

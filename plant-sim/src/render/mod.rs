@@ -87,7 +87,7 @@ impl PlotError {
     }
 
     /// This error, as met drawing into `path`.
-    pub(crate) fn at(self, path: &std::path::Path) -> Self {
+    pub fn at(self, path: &std::path::Path) -> Self {
         Self::File {
             path: path.to_owned(),
             source: Box::new(self),

@@ -3,9 +3,11 @@
 //! `gfm_firmware::params_schema!`) and the dc-link voltage.
 
 use super::layers::{read_layer, resolve_layers, Namer};
-use super::spec::{ConverterSpec, FfHz, VaName};
+use super::spec::{ConverterSpec, FfHz, NegativeInfiniteFfHz, VaName};
 use super::ScenarioError;
 use gfm_firmware::{Design, Feedforward, Params, VaDesign};
+use std::convert::Infallible;
+use std::fmt;
 use std::path::Path;
 
 /// Reads a converter file alone (with the files it is laid over): the
@@ -74,41 +76,39 @@ gfm_firmware::params_schema!(converter_params);
 /// A value as a converter file gives it, and what [`Params`] holds.
 trait SpecValue: Copy {
     type Value;
+    /// Why a value that parses is refused.
+    type Error: fmt::Display;
     /// The value, or why it is refused.
-    fn value(self) -> Result<Self::Value, String>;
+    fn value(self) -> Result<Self::Value, Self::Error>;
 }
 
-impl SpecValue for f64 {
-    type Value = f64;
-    fn value(self) -> Result<f64, String> {
-        Ok(self)
-    }
+/// The kinds that hold their value as written.
+macro_rules! as_written {
+    ($($t:ty),*) => {$(
+        impl SpecValue for $t {
+            type Value = $t;
+            type Error = Infallible;
+            fn value(self) -> Result<$t, Infallible> {
+                Ok(self)
+            }
+        }
+    )*};
 }
 
-impl SpecValue for u32 {
-    type Value = u32;
-    fn value(self) -> Result<u32, String> {
-        Ok(self)
-    }
-}
-
-impl SpecValue for bool {
-    type Value = bool;
-    fn value(self) -> Result<bool, String> {
-        Ok(self)
-    }
-}
+as_written!(f64, u32, bool);
 
 impl SpecValue for FfHz {
     type Value = Feedforward<f64>;
-    fn value(self) -> Result<Feedforward<f64>, String> {
-        feedforward(self)
+    type Error = NegativeInfiniteFfHz;
+    fn value(self) -> Result<Feedforward<f64>, NegativeInfiniteFfHz> {
+        self.feedforward()
     }
 }
 
 impl SpecValue for VaName {
     type Value = VaDesign;
-    fn value(self) -> Result<VaDesign, String> {
+    type Error = Infallible;
+    fn value(self) -> Result<VaDesign, Infallible> {
         Ok(match self {
             VaName::Conventional => VaDesign::Conventional,
             VaName::Imc => VaDesign::Imc,
@@ -124,15 +124,5 @@ fn spec_value<S: SpecValue>(
 ) -> Result<S::Value, ScenarioError> {
     v.ok_or_else(|| n.missing(name))?
         .value()
-        .map_err(|r| n.err(name, r))
-}
-
-/// The paper's single number: `0` off, `inf` unfiltered, else a low-pass
-/// (whose range `Params::check_feedforward` checks).
-pub(super) fn feedforward(f: FfHz) -> Result<Feedforward<f64>, String> {
-    if f.0 == f64::NEG_INFINITY {
-        Err("-inf Hz: must be 0 (off), a positive cut-off below f_s/2, or inf (unfiltered)".into())
-    } else {
-        Ok(Feedforward::from_f_ff_hz(f.0))
-    }
+        .map_err(|r| n.err(name, r.to_string()))
 }

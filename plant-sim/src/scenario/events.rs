@@ -1,7 +1,6 @@
 //! Timed events: what a scenario's `[[events]]` entries resolve to, and
 //! their validation against the converter and the grid in force.
 
-use super::converter::feedforward;
 use super::spec::{EventSpec, ImpedanceSpec};
 use super::{check_references, plausible, resolve_impedance, ScenarioError};
 use crate::plant::{FilterParams, GridParams, Network, Topology};
@@ -157,7 +156,7 @@ pub(super) fn resolve_event(
     let mut actions = Vec::new();
 
     if let Some(f) = ev.f_ff_hz {
-        let ff = feedforward(f).map_err(|r| err("f_ff_hz", r))?;
+        let ff = f.feedforward().map_err(|r| err("f_ff_hz", r.to_string()))?;
         Params::check_feedforward(ff, cx.converter.f_s_hz)
             .map_err(|e| err("f_ff_hz", e.to_string()))?;
         actions.push(Action::Feedforward(ff));
@@ -328,20 +327,18 @@ pub(super) fn resolve_event(
         });
     }
     let v_now = v.map_or(cx.grid.v_ll_rms_v, |(_, v)| v);
-    plausible::grid_magnitudes(z_g.0, z_g.1, z_g.2, v_now, *f_grid, cx.design).map_err(
-        |(si, reason)| {
-            let field = match si {
-                "l_g_h" if zs.l_g_h.is_none() && zs.scr.is_some() => "scr",
-                "r_g_ohm" if zs.r_g_ohm.is_none() && zs.r_over_x.is_some() => "r_over_x",
-                "c_g_f" if zs.c_g_f.is_none() && zs.c_g_pu.is_some() => "c_g_pu",
-                "v_ll_rms_v" => v.map_or("v_grid_pu", |(name, _)| name),
-                "f_hz" if ev.f_grid_hz.is_none() => "rocof_hz_s",
-                "f_hz" => "f_grid_hz",
-                other => other,
-            };
-            err(field, reason)
-        },
-    )?;
+    plausible::grid_magnitudes(z_g.0, z_g.1, z_g.2, v_now, *f_grid, cx.design).map_err(|e| {
+        let field = match e.field() {
+            "l_g_h" if zs.l_g_h.is_none() && zs.scr.is_some() => "scr",
+            "r_g_ohm" if zs.r_g_ohm.is_none() && zs.r_over_x.is_some() => "r_over_x",
+            "c_g_f" if zs.c_g_f.is_none() && zs.c_g_pu.is_some() => "c_g_pu",
+            "v_ll_rms_v" => v.map_or("v_grid_pu", |(name, _)| name),
+            "f_hz" if ev.f_grid_hz.is_none() => "rocof_hz_s",
+            "f_hz" => "f_grid_hz",
+            other => other,
+        };
+        err(field, e.to_string())
+    })?;
     if actions.is_empty() {
         return Err(err(
             "t_s",

@@ -142,7 +142,7 @@ impl Scenario {
         let mut doc: toml::Table =
             toml::from_str(text).map_err(|e| ScenarioError::syntax(path, &e))?;
         let applied = overrides::apply(&mut doc, overrides)
-            .map_err(|(field, reason)| ScenarioError::invalid(path, field, reason))?;
+            .map_err(|e| ScenarioError::invalid(path, e.given, e.reason))?;
         let spec: ScenarioSpec = toml::Value::Table(doc).try_into().map_err(|e| {
             let mut e = ScenarioError::syntax(path, &e);
             e.reason = format!("with --set: {}", e.reason);
@@ -484,14 +484,14 @@ fn grid_params(
         grid.f_hz,
         design,
     )
-    .map_err(|(si, reason)| {
-        let field = match si {
+    .map_err(|e| {
+        let field = match e.field() {
             "l_g_h" if g.l_g_h.is_none() => "scr",
             "r_g_ohm" if g.r_g_ohm.is_none() => "r_over_x",
             "c_g_f" if g.c_g_f.is_none() => "c_g_pu",
             other => other,
         };
-        n.err(field, reason)
+        n.err(field, e.to_string())
     })?;
     if grid.v_ll_rms_v <= 0.0 {
         return Err(n.err(

@@ -161,12 +161,15 @@ pub(crate) struct Applied {
     pub cleared: Vec<(&'static str, &'static str)>,
 }
 
-/// Writes `overrides` into the scenario's TOML `doc`. The error is the
-/// field and the reason.
-pub(crate) fn apply(doc: &mut Table, overrides: &[Override]) -> Result<Applied, (String, String)> {
+/// Writes `overrides` into the scenario's TOML `doc`. The error names the
+/// override's key path (`given`) and the reason.
+pub(crate) fn apply(doc: &mut Table, overrides: &[Override]) -> Result<Applied, OverrideError> {
     let mut applied = Applied::default();
     for o in overrides {
-        let fail = |reason: String| (o.key.clone(), reason);
+        let fail = |reason: String| OverrideError {
+            given: o.key.clone(),
+            reason,
+        };
         let Some((KeyStep::Key(last), parents)) = o.path.split_last().map(|(l, p)| (l.clone(), p))
         else {
             return Err(fail("the last step must be a field name".into()));
@@ -291,6 +294,8 @@ mod tests {
         assert!(!ev.contains_key("v_grid_pu"));
         assert_eq!(ev["v_grid_ll_rms_v"].as_integer(), Some(200));
         let missing = apply(&mut doc, &[Override::parse("events[3].t_s=1").unwrap()]);
-        assert!(missing.unwrap_err().1.contains("has 1"));
+        let missing = missing.unwrap_err();
+        assert_eq!(missing.given, "events[3].t_s");
+        assert!(missing.reason.contains("has 1"), "{missing}");
     }
 }

@@ -43,6 +43,30 @@ impl<'de> Deserialize<'de> for FfHz {
     }
 }
 
+impl FfHz {
+    /// The paper's single number: `0` off, `inf` unfiltered, else a
+    /// low-pass (whose range `Params::check_feedforward` checks).
+    pub fn feedforward(self) -> Result<gfm_firmware::Feedforward<f64>, NegativeInfiniteFfHz> {
+        if self.0 == f64::NEG_INFINITY {
+            Err(NegativeInfiniteFfHz)
+        } else {
+            Ok(gfm_firmware::Feedforward::from_f_ff_hz(self.0))
+        }
+    }
+}
+
+/// `f_ff_hz = -inf`: no feedforward the single number can mean.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct NegativeInfiniteFfHz;
+
+impl fmt::Display for NegativeInfiniteFfHz {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("-inf Hz: must be 0 (off), a positive cut-off below f_s/2, or inf (unfiltered)")
+    }
+}
+
+impl std::error::Error for NegativeInfiniteFfHz {}
+
 /// The virtual-admittance design, as written.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "lowercase")]

@@ -81,9 +81,15 @@ fn assert_names(e: &ScenarioError, file: &str, field: &str, reason: &str) {
         "file {:?} is not {file}: {msg}",
         e.file
     );
-    assert!(msg.contains(field), "field {field:?} missing from: {msg}");
+    match e.kind {
+        // The TOML parser's message names the place (the line, the key).
+        ScenarioErrorKind::Syntax => {
+            assert!(msg.contains(field), "field {field:?} missing from: {msg}")
+        }
+        _ => assert_eq!(e.field.as_deref(), Some(field), "{msg}"),
+    }
     assert!(
-        msg.contains(reason),
+        e.reason.contains(reason),
         "reason {reason:?} missing from: {msg}"
     );
 }

@@ -28,6 +28,7 @@
 //! Computing never draws: [`run_cases`] returns a [`Table`]; the CLI writes
 //! it and draws the stability map.
 
+mod error;
 pub mod map;
 pub mod table;
 
@@ -36,31 +37,14 @@ use crate::admittance::{
     sweep as y_sweep, LinearisationOptions, Linearised, LoopSetup, OperatingPoint, OuterLoops,
 };
 use crate::analysis::nyquist::log_space;
-use crate::scenario::overrides::{parse_key, OverrideError};
-use crate::scenario::{Override, Scenario};
+use crate::error::CaseError;
+use crate::scenario::overrides::parse_key;
+use crate::scenario::{Override, Scenario, ScenarioError};
+pub use error::{SweepError, TableError};
 use serde::Deserialize;
-use std::fmt;
 use std::path::{Path, PathBuf};
 pub use table::{Cell, Kind, Table};
 use toml::Value;
-
-/// Why a sweep spec or a merge was refused.
-#[derive(Clone, Debug, PartialEq)]
-pub struct SweepError(pub String);
-
-impl fmt::Display for SweepError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(&self.0)
-    }
-}
-
-impl std::error::Error for SweepError {}
-
-impl From<OverrideError> for SweepError {
-    fn from(e: OverrideError) -> Self {
-        Self(e.to_string())
-    }
-}
 
 /// How axes combine.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
@@ -182,28 +166,34 @@ pub const MAX_BAND_POINTS: usize = 100_000;
 impl Spec {
     /// Reads a sweep spec file.
     pub fn load(path: &Path) -> Result<Self, SweepError> {
-        let at = |m: String| SweepError(format!("{}: {m}", path.display()));
-        let text = std::fs::read_to_string(path).map_err(|e| at(format!("cannot read: {e}")))?;
-        let f: SpecFile = toml::from_str(&text).map_err(|e| at(e.to_string()))?;
+        let at = |field: &str, m: String| SweepError::Spec(ScenarioError::invalid(path, field, m));
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| SweepError::Spec(ScenarioError::io(path, &e)))?;
+        let f: SpecFile =
+            toml::from_str(&text).map_err(|e| SweepError::Spec(ScenarioError::syntax(path, &e)))?;
         let mut axes = Vec::new();
         for (i, a) in f.axes.iter().enumerate() {
             let field = format!("axes[{i}]");
-            parse_key(&a.key).map_err(|e| at(format!("{field}.key: {e}")))?;
+            parse_key(&a.key).map_err(|e| at(&format!("{field}.key"), e.to_string()))?;
             let range = |r: &Range, log: bool| -> Result<Vec<Value>, SweepError> {
                 if r.n > MAX_CASES {
-                    return Err(at(format!(
-                        "{field}: n = {} is more than the {MAX_CASES} cases a spec may hold",
-                        r.n
-                    )));
+                    return Err(at(
+                        &field,
+                        format!(
+                            "n = {} is more than the {MAX_CASES} cases a spec may hold",
+                            r.n
+                        ),
+                    ));
                 }
                 let ok = r.n >= 1
                     && r.from.is_finite()
                     && r.to.is_finite()
                     && (!log || (r.from > 0.0 && r.to > 0.0));
                 if !ok {
-                    return Err(at(format!(
-                        "{field}: a range needs finite ends (positive for log) and n >= 1"
-                    )));
+                    return Err(at(
+                        &field,
+                        "a range needs finite ends (positive for log) and n >= 1".into(),
+                    ));
                 }
                 let xs = if log {
                     log_space(r.from, r.to, r.n)
@@ -221,13 +211,14 @@ impl Spec {
                 (None, Some(r), None) => (range(r, false)?, false),
                 (None, None, Some(r)) => (range(r, true)?, true),
                 _ => {
-                    return Err(at(format!(
-                    "{field}: give exactly one of `values` (a non-empty list), `linear` or `log`"
-                )))
+                    return Err(at(
+                        &field,
+                        "give exactly one of `values` (a non-empty list), `linear` or `log`".into(),
+                    ))
                 }
             };
             if axes.iter().any(|x: &Axis| x.key == a.key) {
-                return Err(at(format!("{field}: `{}` is swept twice", a.key)));
+                return Err(at(&field, format!("`{}` is swept twice", a.key)));
             }
             axes.push(Axis {
                 key: a.key.clone(),
@@ -236,7 +227,7 @@ impl Spec {
             });
         }
         if axes.is_empty() {
-            return Err(at("no [[axes]]".into()));
+            return Err(at("axes", "no [[axes]]".into()));
         }
         if f.combine == Combine::Product {
             let n = axes
@@ -245,25 +236,29 @@ impl Spec {
                 .filter(|&n| n <= MAX_CASES);
             if n.is_none() {
                 let sizes: Vec<String> = axes.iter().map(|a| a.values.len().to_string()).collect();
-                return Err(at(format!(
-                    "the product of the axes ({}) is more than the {MAX_CASES} cases a spec may \
-                     hold: split the study into several specs",
-                    sizes.join(" x ")
-                )));
+                return Err(at(
+                    "axes",
+                    format!(
+                        "the product of the axes ({}) is more than the {MAX_CASES} cases a spec \
+                         may hold: split the study into several specs",
+                        sizes.join(" x ")
+                    ),
+                ));
             }
         }
         if let Some(n) = f.band_points.filter(|&n| n > MAX_BAND_POINTS) {
-            return Err(at(format!(
-                "band_points = {n} is more than {MAX_BAND_POINTS}"
-            )));
+            return Err(at(
+                "band_points",
+                format!("{n} is more than {MAX_BAND_POINTS}"),
+            ));
         }
         if f.combine == Combine::Zip && axes.iter().any(|a| a.values.len() != axes[0].values.len())
         {
-            return Err(at("combine = \"zip\" needs axes of equal length".into()));
+            return Err(at("combine", "\"zip\" needs axes of equal length".into()));
         }
         let band_hz = f.band_hz.unwrap_or([1.0, 2000.0]);
         if !(band_hz[0] > 0.0 && band_hz[1] >= band_hz[0] && band_hz[1].is_finite()) {
-            return Err(at("band_hz: need 0 < from <= to".into()));
+            return Err(at("band_hz", "need 0 < from <= to".into()));
         }
         let numeric: Vec<&Axis> = axes
             .iter()
@@ -280,14 +275,15 @@ impl Spec {
                     .flatten()
                 {
                     if !axes.iter().any(|a| &a.key == k) {
-                        return Err(at(format!("map: `{k}` is not an axis")));
+                        return Err(at("map", format!("`{k}` is not an axis")));
                     }
                 }
                 let z = m.z.unwrap_or_else(|| "max_abs_z".into());
                 if !["max_abs_z", "nyquist_min_distance"].contains(&z.as_str()) {
-                    return Err(at(format!(
-                        "map.z: `{z}`: max_abs_z or nyquist_min_distance"
-                    )));
+                    return Err(at(
+                        "map.z",
+                        format!("`{z}`: max_abs_z or nyquist_min_distance"),
+                    ));
                 }
                 Some(MapSpec {
                     x: m.x,
@@ -401,9 +397,11 @@ pub struct Shard {
 }
 
 impl std::str::FromStr for Shard {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        let bad = || format!("`{s}`: expected K/N with 1 <= K <= N, e.g. 2/8");
+    type Err = SweepError;
+    fn from_str(s: &str) -> Result<Self, SweepError> {
+        let bad = || SweepError::Shard {
+            given: s.to_owned(),
+        };
         let (k, n) = s.split_once('/').ok_or_else(bad)?;
         let (k, n): (usize, usize) = (
             k.trim().parse().map_err(|_| bad())?,
@@ -442,7 +440,7 @@ pub fn evaluate(spec: &Spec, i: usize) -> Vec<Cell> {
     let mut warnings: Vec<String> = Vec::new();
     let error = match analyse_case(spec, &values, &mut results, &mut warnings) {
         Ok(()) => Cell::Null,
-        Err(e) => Cell::Text(e),
+        Err(e) => Cell::Text(e.to_string()),
     };
     let n = results.len();
     results[n - 2] = if warnings.is_empty() {
@@ -461,18 +459,17 @@ fn analyse_case(
     values: &[Value],
     out: &mut [Cell],
     warnings: &mut Vec<String>,
-) -> Result<(), String> {
+) -> Result<(), CaseError> {
     let sets: Vec<Override> = spec
         .axes
         .iter()
         .zip(values)
         .map(|(a, v)| Override::new(&a.key, v.clone()))
-        .collect::<Result<_, _>>()
-        .map_err(|e| e.to_string())?;
-    let scenario = Scenario::load_with(&spec.base, &sets).map_err(|e| e.to_string())?;
+        .collect::<Result<_, _>>()?;
+    let scenario = Scenario::load_with(&spec.base, &sets)?;
     let setup = LoopSetup::default();
     let eigen = if spec.nyquist {
-        let a = assess(&scenario, &setup, 0).map_err(|e| e.to_string())?;
+        let a = assess(&scenario, &setup, 0)?;
         out[4] = Cell::Text(format!("{:?}", a.nyquist.verdict).to_lowercase());
         out[5] = Cell::Float(a.nyquist.min_distance_to_critical);
         warnings.extend(a.nyquist.warnings.iter().map(|w| format!("nyquist: {w:?}")));
@@ -481,26 +478,22 @@ fn analyse_case(
         }
         a.eigen
     } else {
-        Linearised::new::<f64>(&scenario, &setup, &LinearisationOptions::default())
-            .map_err(|e| e.to_string())?
-            .verdict()
+        Linearised::new::<f64>(&scenario, &setup, &LinearisationOptions::default())?.verdict()
     };
     out[0] = Cell::Bool(eigen.stable);
     out[1] = Cell::Float(eigen.dominant.abs_z);
     out[2] = Cell::Float(eigen.dominant.f_hz);
     out[3] = Cell::Float(eigen.dominant.growth_per_s);
     if spec.passivity {
-        let s = setup.apply(&scenario).map_err(|e| e.to_string())?;
+        let s = setup.apply(&scenario)?;
         let op = OperatingPoint::solve_network(
             &s.design,
             &s.topology,
             &s.grid,
             s.operating_point.p_r_pu,
             s.operating_point.q_r_pu,
-        )
-        .map_err(|e| e.to_string())?;
-        let outer =
-            OuterLoops::new(&s.design, &op, setup.tau_d_s(&s)).map_err(|e| e.to_string())?;
+        )?;
+        let outer = OuterLoops::new(&s.design, &op, setup.tau_d_s(&s))?;
         let rows = y_sweep(
             &outer,
             s.design.bases.z_ohm,
@@ -518,7 +511,7 @@ fn analyse_case(
         }
     }
     if spec.time_domain {
-        let td = time_domain(&scenario, false).map_err(|e| e.to_string())?;
+        let td = time_domain(&scenario, false)?;
         out[8] = Cell::Bool(td.all_stable());
         out[9] = Cell::Float(td.final_.p_pu);
         out[10] = Cell::Float(td.final_.q_pu);
@@ -560,14 +553,16 @@ pub fn merge_csv(
     for (name, text) in shards {
         let records = table::csv_records(text);
         let Some((&h, body)) = records.split_first() else {
-            return Err(SweepError(format!("{name}: empty")));
+            return Err(SweepError::EmptyShard {
+                shard: name.clone(),
+            });
         };
         match header {
             None => header = Some(h),
             Some(first) if first != h => {
-                return Err(SweepError(format!(
-                    "{name}: its columns differ from the first shard's (another spec?)"
-                )))
+                return Err(SweepError::OtherColumns {
+                    shard: name.clone(),
+                })
             }
             Some(_) => {}
         }
@@ -576,26 +571,29 @@ pub fn merge_csv(
                 .split(',')
                 .next()
                 .and_then(|c| c.parse::<usize>().ok())
-                .ok_or_else(|| SweepError(format!("{name}: a row without a case number: {r}")))?;
+                .ok_or_else(|| SweepError::NoCaseNumber {
+                    shard: name.clone(),
+                    row: (*r).to_owned(),
+                })?;
             rows.push((case, r));
         }
     }
     rows.sort_by_key(|r| r.0);
     for (want, (got, _)) in rows.iter().enumerate() {
         if *got != want {
-            return Err(SweepError(if *got < want {
-                format!("case {got} is in more than one shard")
+            return Err(if *got < want {
+                SweepError::CaseTwice { case: *got }
             } else {
-                format!("case {want} is missing (no shard holds it)")
-            }));
+                SweepError::CaseMissing { case: want }
+            });
         }
     }
     if let Some(n) = expected {
         if rows.len() != n {
-            return Err(SweepError(format!(
-                "the shards hold {} cases, the spec has {n}",
-                rows.len()
-            )));
+            return Err(SweepError::CaseCount {
+                held: rows.len(),
+                expected: n,
+            });
         }
     }
     let mut out = String::new();

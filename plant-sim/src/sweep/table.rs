@@ -5,6 +5,7 @@
 //! `false`, a missing value is an empty field, and text is quoted when it
 //! holds a comma, a quote or a line break (RFC 4180).
 
+use super::TableError;
 use std::io::{self, Write};
 
 /// What a column holds.
@@ -55,10 +56,10 @@ impl Table {
     /// table with the columns `columns`: the header must name them, in
     /// order; each field is read as its column's kind (an empty field is
     /// [`Cell::Null`]). The error names the record and the field.
-    pub fn from_csv(text: &str, columns: Vec<(String, Kind)>) -> Result<Self, String> {
+    pub fn from_csv(text: &str, columns: Vec<(String, Kind)>) -> Result<Self, TableError> {
         let records = csv_records(text);
         let Some((header, body)) = records.split_first() else {
-            return Err("empty: no header row".into());
+            return Err(TableError::Empty);
         };
         let names = split_csv_record(header);
         if names
@@ -66,14 +67,14 @@ impl Table {
             .map(String::as_str)
             .ne(columns.iter().map(|(n, _)| n.as_str()))
         {
-            return Err(format!(
-                "the header `{header}` is not the spec's columns `{}`",
-                columns
+            return Err(TableError::Header {
+                header: (*header).to_owned(),
+                columns: columns
                     .iter()
                     .map(|(n, _)| quoted(n))
                     .collect::<Vec<_>>()
-                    .join(",")
-            ));
+                    .join(","),
+            });
         }
         let rows = body
             .iter()
@@ -81,19 +82,22 @@ impl Table {
             .map(|(i, record)| {
                 let fields = split_csv_record(record);
                 if fields.len() != columns.len() {
-                    return Err(format!(
-                        "row {}: {} fields, the header has {}",
-                        i + 1,
-                        fields.len(),
-                        columns.len()
-                    ));
+                    return Err(TableError::Fields {
+                        row: i + 1,
+                        fields: fields.len(),
+                        columns: columns.len(),
+                    });
                 }
                 fields
                     .into_iter()
                     .zip(&columns)
                     .map(|(f, (name, kind))| {
-                        let bad =
-                            || format!("row {}, column `{name}`: `{f}` is not {kind:?}", i + 1);
+                        let bad = || TableError::Cell {
+                            row: i + 1,
+                            column: name.clone(),
+                            text: f.clone(),
+                            kind: *kind,
+                        };
                         Ok(match kind {
                             _ if f.is_empty() => Cell::Null,
                             Kind::Int => Cell::Int(f.parse().map_err(|_| bad())?),
@@ -104,7 +108,7 @@ impl Table {
                     })
                     .collect()
             })
-            .collect::<Result<_, String>>()?;
+            .collect::<Result<_, TableError>>()?;
         Ok(Self { columns, rows })
     }
 

@@ -20,24 +20,54 @@
 use gfm_firmware::{Controller, Feedforward, Measurements, Params};
 use plant_sim::engine::StatusCode;
 use plant_sim::scenario::load_converter;
+use std::fmt;
 use std::io::{BufRead, BufWriter, Write};
 use std::process::ExitCode;
 
-fn bits(word: &str) -> Result<f32, String> {
+/// A script line refused.
+#[derive(Debug)]
+enum ScriptError {
+    /// A number that is not the hexadecimal bits of an `f32`.
+    Bits {
+        word: String,
+        source: std::num::ParseIntError,
+    },
+    /// A command with fewer numbers than it takes.
+    MissingArgument,
+    /// Not one of the commands.
+    UnknownCommand(String),
+}
+
+impl fmt::Display for ScriptError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Bits { word, source } => {
+                write!(f, "{word:?}: not the hex bits of an f32 ({source})")
+            }
+            Self::MissingArgument => f.write_str("missing argument"),
+            Self::UnknownCommand(c) => write!(f, "unknown command {c:?}"),
+        }
+    }
+}
+
+fn bits(word: &str) -> Result<f32, ScriptError> {
     u32::from_str_radix(word, 16)
         .map(f32::from_bits)
-        .map_err(|e| format!("{word:?}: not the hex bits of an f32 ({e})"))
+        .map_err(|source| ScriptError::Bits {
+            word: word.to_owned(),
+            source,
+        })
 }
 
 fn hex(x: f32) -> String {
     format!("{:08x}", x.to_bits())
 }
 
-fn line(c: &mut Controller<f32>, words: &[&str]) -> Result<Option<String>, String> {
+fn line(c: &mut Controller<f32>, words: &[&str]) -> Result<Option<String>, ScriptError> {
     let num = |i: usize| {
         words
             .get(i)
-            .ok_or("missing argument".to_owned())
+            .ok_or(ScriptError::MissingArgument)
             .and_then(|w| bits(w))
     };
     let set = |r: Result<(), gfm_firmware::ParamError>| match r {
@@ -83,7 +113,7 @@ fn line(c: &mut Controller<f32>, words: &[&str]) -> Result<Option<String>, Strin
             }
             Some(f.join(" "))
         }
-        Some(other) => return Err(format!("unknown command {other:?}")),
+        Some(other) => return Err(ScriptError::UnknownCommand(other.to_owned())),
         None => None,
     })
 }
@@ -93,13 +123,17 @@ fn main() -> ExitCode {
         eprintln!("usage: gfm-va-replay CONVERTER.toml < script");
         return ExitCode::from(2);
     };
-    let mut c = match load_converter(&path)
-        .map_err(|e| e.to_string())
-        .and_then(|(p, _)| Controller::new(&Params::<f32>::from_f64(&p)).map_err(|e| e.to_string()))
-    {
-        Ok(c) => c,
+    let params = match load_converter(&path) {
+        Ok((p, _)) => p,
         Err(e) => {
             eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let mut c = match Controller::new(&Params::<f32>::from_f64(&params)) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("error: {path}: {e}");
             return ExitCode::from(2);
         }
     };

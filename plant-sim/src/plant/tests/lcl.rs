@@ -152,7 +152,7 @@ fn lcl_refuses_a_pcc_capacitor_and_a_missing_filter_capacitor_by_name() {
     );
     let mut plant = lcl_plant(1.0);
     let err = plant.set_grid_impedance(0.3, 4.0, 1e-6).unwrap_err();
-    assert!(err.to_string().contains("`c_g_f`"), "{err}");
+    assert_eq!(err.field(), Some("c_g_f"), "{err}");
     for (p, name) in [
         (
             LclParams {
@@ -184,6 +184,6 @@ fn lcl_refuses_a_pcc_capacitor_and_a_missing_filter_capacitor_by_name() {
         ),
     ] {
         let err = Topology::Lcl(p).validate(0.0).unwrap_err();
-        assert!(err.to_string().contains(&format!("`{name}`")), "{err}");
+        assert_eq!(err.field(), Some(name), "{err}");
     }
 }
