@@ -224,6 +224,14 @@ pub struct Controller<T> {
     inv_bases: (T, T),
 }
 
+impl<T: Real> Telemetry<T> {
+    /// All zero, out of line (see [`ControllerState::zero`]).
+    #[inline(never)]
+    fn zero() -> Self {
+        Self::default()
+    }
+}
+
 fn safe_output<T: Real>(status: Status) -> Output<T> {
     let half = T::lit(0.5);
     Output {
@@ -235,6 +243,21 @@ fn safe_output<T: Real>(status: Status) -> Output<T> {
 }
 
 impl<T: Real> ControllerState<T> {
+    /// All zero, out of line: the zeroing is then one `__aeabi_memclr4`
+    /// wherever the controller lives (inlined into a constructor whose
+    /// `Result` is 8-aligned, it would link `__aeabi_memclr8` too, a second
+    /// 174-byte routine on the Cortex-M4F).
+    #[inline(never)]
+    fn zero() -> Self {
+        Self::default()
+    }
+
+    /// Sets every state to zero in place (out of line, as [`Self::zero`]).
+    #[inline(never)]
+    fn clear(&mut self) {
+        *self = Self::default();
+    }
+
     /// Whether every stored value is finite: their sum is finite exactly
     /// when none is NaN or infinite, unless finite values overflow it, which
     /// is out of range just as well (no state of a working converter comes
@@ -264,7 +287,8 @@ impl<T: Real> ControllerState<T> {
 impl<T: Real> Controller<T> {
     /// Validates `params` and builds a disabled controller.
     pub fn new(params: &Params<T>) -> Result<Self, ParamError> {
-        let design = params.design()?;
+        params.validate()?;
+        let design = params.derive();
         let tustin = Tustin::new(design.ts_s);
         Ok(Self {
             va: VirtualAdmittance::new(&design),
@@ -283,7 +307,7 @@ impl<T: Real> Controller<T> {
             ),
             tustin,
             design,
-            state: ControllerState::default(),
+            state: ControllerState::zero(),
             p_r_pu: T::zero(),
             q_r_pu: T::zero(),
             mode: Supervisor::Disabled,
@@ -303,7 +327,7 @@ impl<T: Real> Controller<T> {
             wait_left: 0,
             restart_ticks: ticks(design.supervisor.t_restart_s, design.ts_s),
             window_ticks: ticks(design.supervisor.restart_window_s, design.ts_s),
-            telemetry: Telemetry::default(),
+            telemetry: Telemetry::zero(),
             inv_bases: (
                 T::one() / design.bases.v_peak_v,
                 T::one() / design.bases.i_peak_a,
@@ -344,7 +368,7 @@ impl<T: Real> Controller<T> {
     }
 
     fn begin_running(&mut self, theta_rad: T, d_omega_rad_s: T) {
-        self.state = ControllerState::default();
+        self.state.clear();
         self.state.power.theta_rad = theta_rad;
         self.state.power.omega_int_rad_s = d_omega_rad_s;
         self.p_r_pu = T::zero();
@@ -368,7 +392,7 @@ impl<T: Real> Controller<T> {
     /// [`Self::enable`] or [`Self::start`].
     pub fn reset(&mut self) {
         self.mode = Supervisor::Disabled;
-        self.state = ControllerState::default();
+        self.state.clear();
         self.target_pq_pu = Complex::new(T::zero(), T::zero());
         self.p_r_pu = T::zero();
         self.q_r_pu = T::zero();
@@ -425,7 +449,7 @@ impl<T: Real> Controller<T> {
     /// Changes the voltage feedforward while running. For the IMC design the
     /// VA coefficients, which depend on `f_ff`, are recomputed too; all
     /// states are kept, so the transfer is bumpless. No heap, bounded time
-    /// (185-274 instructions on a Cortex-M4F, `docs/embedding.md`).
+    /// (122-211 instructions on a Cortex-M4F, `docs/embedding.md`).
     ///
     /// ```
     /// use gfm_firmware::{Controller, Feedforward, Measurements, Params, TABLE_I};
@@ -511,37 +535,32 @@ impl<T: Real> Controller<T> {
         if ok {
             None
         } else {
-            self.classify(m)
+            self.classify(m, i_peak_a)
         }
     }
 
     /// Which fault a measurement that failed [`Self::check`] is, in order of
-    /// precedence: non-finite, overcurrent, voltage, dc link.
+    /// precedence: non-finite, overcurrent, voltage, dc link. `i_peak_a` is
+    /// [`peak_of`] the phase currents, as `check` had it.
     #[inline(never)]
-    fn classify(&self, m: &Measurements<T>) -> Option<Fault> {
-        let all = [
-            m.i_abc_a[0],
-            m.i_abc_a[1],
-            m.i_abc_a[2],
-            m.v_abc_v[0],
-            m.v_abc_v[1],
-            m.v_abc_v[2],
-            m.v_dc_v,
-        ];
-        if !all.iter().all(|x| x.is_finite()) {
-            return Some(Fault::NonFiniteMeasurement);
-        }
+    fn classify(&self, m: &Measurements<T>, i_peak_a: T) -> Option<Fault> {
         let lim = &self.design.limits;
-        if m.i_abc_a.iter().any(|i| i.abs() > lim.i_trip_a) {
-            return Some(Fault::Overcurrent);
+        // A peak is NaN or infinite exactly when one of its values is, so
+        // the first test covers all seven values; for finite values the
+        // integer compares are the comparisons their names say
+        // (`v_dc_min_v > 0`).
+        let v_peak_v = peak_of(&m.v_abc_v);
+        if !(i_peak_a.is_finite() & v_peak_v.is_finite() & m.v_dc_v.is_finite()) {
+            Some(Fault::NonFiniteMeasurement)
+        } else if !i_peak_a.abs_within_bits(lim.i_trip_a) {
+            Some(Fault::Overcurrent)
+        } else if !v_peak_v.abs_within_bits(lim.v_meas_max_v) {
+            Some(Fault::VoltageOutOfRange)
+        } else if !m.v_dc_v.within_bits(lim.v_dc_min_v, lim.v_dc_max_v) {
+            Some(Fault::DcLinkOutOfRange)
+        } else {
+            None
         }
-        if m.v_abc_v.iter().any(|v| v.abs() > lim.v_meas_max_v) {
-            return Some(Fault::VoltageOutOfRange);
-        }
-        if !(m.v_dc_v >= lim.v_dc_min_v && m.v_dc_v <= lim.v_dc_max_v) {
-            return Some(Fault::DcLinkOutOfRange);
-        }
-        None
     }
 
     /// One control period. Never panics; see the module docs for the chain.

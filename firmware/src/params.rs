@@ -227,6 +227,10 @@ fn within<T: Real>(param: Param, v: T, min: T, max: T) -> Result<T, ParamError> 
 }
 
 /// A positive value inside the field's [`Param::plausible_range`].
+///
+/// Inlined: `param` is a constant at every call, so its range is two
+/// constants, not a table lookup, and a built-in table's checks fold away.
+#[inline(always)]
 fn plausible<T: Real>(param: Param, v: T) -> Result<T, ParamError> {
     let (min, max) = param.plausible_range();
     within(param, positive(param, v)?, T::lit(min), T::lit(max))
@@ -374,6 +378,13 @@ impl<T: Real> Params<T> {
     /// assert_eq!(p.design().unwrap_err().param, Param::LF);
     /// ```
     pub fn design(&self) -> Result<Design<T>, ParamError> {
+        self.validate()?;
+        Ok(self.derive())
+    }
+
+    /// The checks of [`Self::design`], without deriving the design: `Ok`
+    /// exactly when [`Self::design`] is.
+    pub fn validate(&self) -> Result<(), ParamError> {
         let two = T::lit(2.0);
         let two_pi = two * T::PI();
         let s = plausible(Param::SBase, self.s_base_va)?;
@@ -412,8 +423,8 @@ impl<T: Real> Params<T> {
             r_f_min,
             T::lit(Param::RF.plausible_range().1),
         )?;
-        let l_v_pu = plausible(Param::LV, self.l_v_pu)?;
-        let r_v_pu = plausible(Param::RV, self.r_v_pu)?;
+        plausible(Param::LV, self.l_v_pu)?;
+        plausible(Param::RV, self.r_v_pu)?;
         let f_ireg = below_nyquist(Param::FIreg, self.f_ireg_hz, f_s)?;
         let f_ireg_max = f_s / T::lit(9.0);
         if f_ireg > f_ireg_max {
@@ -426,7 +437,7 @@ impl<T: Real> Params<T> {
             ));
         }
         plausible(Param::FIreg, f_ireg)?;
-        let feedforward = Self::check_feedforward(self.feedforward, f_s)?;
+        Self::check_feedforward(self.feedforward, f_s)?;
         let f_pq_max = f_ireg / T::lit(10.0);
         let f_pq = within(
             Param::FPqreg,
@@ -458,73 +469,77 @@ impl<T: Real> Params<T> {
             e_min,
             T::lit(Param::EMax.plausible_range().1),
         )?;
-        let e0 = within(Param::E0, self.e0_pu, e_min, e_max)?;
+        within(Param::E0, self.e0_pu, e_min, e_max)?;
         let f_dev = within(Param::FDevMax, self.f_dev_max_hz, T::zero(), f_base / two)?;
         positive(Param::FDevMax, f_dev)?;
-        let v_meas_max = plausible(Param::VMeasMax, self.v_meas_max_pu)?;
+        plausible(Param::VMeasMax, self.v_meas_max_pu)?;
         let v_dc_min = plausible(Param::VDcMin, self.v_dc_min_pu)?;
-        let v_dc_max = within(
+        within(
             Param::VDcMax,
             self.v_dc_max_pu,
             v_dc_min,
             T::lit(Param::VDcMax.plausible_range().1),
         )?;
-        let supervisor = SupervisorDesign {
-            ramp_pu_per_s: within(
-                Param::RampRate,
-                positive(Param::RampRate, self.ramp_pu_per_s)?,
-                T::zero(),
-                T::lit(1e4),
-            )?,
-            f_pll_hz: within(
-                Param::FPll,
-                positive(Param::FPll, self.f_pll_hz)?,
-                T::zero(),
-                min2(f_base, f_s / T::lit(20.0)),
-            )?,
-            t_restart_s: within(Param::TRestart, self.t_restart_s, T::zero(), T::lit(3600.0))?,
-            restart_max: if self.restart_max <= 100 {
-                self.restart_max
-            } else {
-                return Err(ParamError {
-                    param: Param::RestartMax,
-                    value: f64::from(self.restart_max),
-                    reason: Reason::OutOfRange {
-                        min: 0.0,
-                        max: 100.0,
-                    },
-                });
-            },
-            restart_window_s: within(
-                Param::RestartWindow,
-                positive(Param::RestartWindow, self.restart_window_s)?,
-                T::zero(),
-                T::lit(86_400.0),
-            )?,
-        };
+        within(
+            Param::RampRate,
+            positive(Param::RampRate, self.ramp_pu_per_s)?,
+            T::zero(),
+            T::lit(1e4),
+        )?;
+        within(
+            Param::FPll,
+            positive(Param::FPll, self.f_pll_hz)?,
+            T::zero(),
+            min2(f_base, f_s / T::lit(20.0)),
+        )?;
+        within(Param::TRestart, self.t_restart_s, T::zero(), T::lit(3600.0))?;
+        if self.restart_max > 100 {
+            return Err(ParamError {
+                param: Param::RestartMax,
+                value: f64::from(self.restart_max),
+                reason: Reason::OutOfRange {
+                    min: 0.0,
+                    max: 100.0,
+                },
+            });
+        }
+        within(
+            Param::RestartWindow,
+            positive(Param::RestartWindow, self.restart_window_s)?,
+            T::zero(),
+            T::lit(86_400.0),
+        )?;
+        Ok(())
+    }
 
-        let omega_base = two_pi * f_base;
+    /// The SI design values of fields that passed [`Self::validate`]
+    /// (infallible, so that the caller builds it in place).
+    pub(crate) fn derive(&self) -> Design<T> {
+        let two = T::lit(2.0);
+        let two_pi = two * T::PI();
+        let (s, v_ll) = (self.s_base_va, self.v_base_ll_rms_v);
+        let omega_base = two_pi * self.f_base_hz;
         let v_peak = v_ll * T::lit(0.816_496_580_927_726);
         let i_peak = two * s / (T::lit(3.0) * v_peak);
         let z_base = v_ll * v_ll / s;
         let l_base = z_base / omega_base;
-        let l_f = l_f_pu * l_base;
-        let r_f = r_f_pu * z_base;
-        let omega_ireg = two_pi * f_ireg;
-        let ts = T::one() / f_s;
+        let l_f = self.l_f_pu * l_base;
+        let r_f = self.r_f_pu * z_base;
+        let omega_ireg = two_pi * self.f_ireg_hz;
+        let ts = T::one() / self.f_s_hz;
         let power = PowerLoopGains::design(&PowerLoopDesign {
-            alpha_rad_s: two_pi * f_pq,
-            l_v_pu,
-            r_v_pu,
-            e0_pu: e0,
-            e_min_pu: e_min,
-            e_max_pu: e_max,
-            d_omega_max_rad_s: two_pi * f_dev,
+            alpha_rad_s: two_pi * self.f_pqreg_hz,
+            l_v_pu: self.l_v_pu,
+            r_v_pu: self.r_v_pu,
+            e0_pu: self.e0_pu,
+            e_min_pu: self.e_min_pu,
+            e_max_pu: self.e_max_pu,
+            d_omega_max_rad_s: two_pi * self.f_dev_max_hz,
             omega0_rad_s: omega_base,
-            f_filter_hz: f_pq_filter,
+            f_filter_hz: self.f_pq_filter_hz,
             ts_s: ts,
         });
-        Ok(Design {
+        Design {
             bases: Bases {
                 s_va: s,
                 v_peak_v: v_peak,
@@ -536,23 +551,29 @@ impl<T: Real> Params<T> {
             omega_g_rad_s: omega_base,
             l_f_h: l_f,
             r_f_ohm: r_f,
-            l_v_h: l_v_pu * l_base,
-            r_v_ohm: r_v_pu * z_base,
+            l_v_h: self.l_v_pu * l_base,
+            r_v_ohm: self.r_v_pu * z_base,
             k_p: omega_ireg * l_f,
             k_i: omega_ireg * r_f,
-            feedforward,
+            feedforward: self.feedforward,
             va: self.va,
             power,
             limits: Limits {
-                i_ref_a: i_ref * i_peak,
-                i_trip_a: i_trip * i_peak,
-                v_meas_max_v: v_meas_max * v_peak,
-                v_dc_min_v: v_dc_min * v_peak,
-                v_dc_max_v: v_dc_max * v_peak,
+                i_ref_a: self.i_ref_limit_pu * i_peak,
+                i_trip_a: self.i_trip_pu * i_peak,
+                v_meas_max_v: self.v_meas_max_pu * v_peak,
+                v_dc_min_v: self.v_dc_min_pu * v_peak,
+                v_dc_max_v: self.v_dc_max_pu * v_peak,
             },
             delay_compensation: self.delay_compensation,
-            supervisor,
-        })
+            supervisor: SupervisorDesign {
+                ramp_pu_per_s: self.ramp_pu_per_s,
+                f_pll_hz: self.f_pll_hz,
+                t_restart_s: self.t_restart_s,
+                restart_max: self.restart_max,
+                restart_window_s: self.restart_window_s,
+            },
+        }
     }
 }
 

@@ -85,6 +85,11 @@ impl<T: Real> VaContinuous<T> {
     }
 
     /// `G_va` with another feedforward (an online retune).
+    ///
+    /// Inlined, so that `design` need not be in memory and the
+    /// controller's constructor writes every coefficient in place (no
+    /// `memcpy` of the design into the controller).
+    #[inline(always)]
     pub fn with_feedforward(design: &Design<T>, feedforward: Feedforward<T>) -> Self {
         let zero = Complex::new(T::zero(), T::zero());
         let l_v = design.l_v_h;

@@ -8,6 +8,12 @@
 //! [`tick_once`] in the disassembly and lists every soft-float (`__aeabi_d*`,
 //! `__aeabi_f2d`, ...) and panic routine reachable from it.
 //!
+//! Its flash size is the controller's footprint in a product (`docs/pil.md`,
+//! "Sizes"): the vector table is the STM32F407's (16 + 82 entries, from the
+//! `stm32f4` crate the board example uses), not `cortex-m-rt`'s generic
+//! 16 + 240, and the controller is used where [`Controller::new`] built it
+//! (a borrow of the `Result`), not moved out of it.
+//!
 //! ```text
 //! cd firmware/link-check
 //! cargo build --release --target thumbv7em-none-eabihf
@@ -19,6 +25,9 @@
 
 use core::panic::PanicInfo;
 use gfm_firmware::{Controller, Feedforward, Measurements, Output, Params, TABLE_I};
+// The STM32F407's interrupt vectors (`__INTERRUPTS`, every one the default
+// handler).
+use stm32f4 as _;
 
 /// Table I at nominal: 1 pu voltage, half the rated current lagging, 800 kV
 /// dc link (as `f32` bits would be written by a debugger).
@@ -50,7 +59,8 @@ fn tick_once(c: &mut Controller<f32>, m: &Measurements<f32>) -> Output<f32> {
 #[cortex_m_rt::entry]
 fn main() -> ! {
     let params = Params::<f32>::from_f64(&TABLE_I);
-    let mut c = match Controller::new(&params) {
+    let mut built = Controller::new(&params);
+    let c = match &mut built {
         Ok(c) => c,
         Err(_) => halt(),
     };
@@ -68,11 +78,13 @@ fn main() -> ! {
                 halt();
             }
         }
-        let out = tick_once(&mut c, &read_inputs());
+        let out = tick_once(c, &read_inputs());
         core::hint::black_box(out);
     }
 }
 
+/// Where a refused setting or a panic stops (one copy: out of line).
+#[inline(never)]
 fn halt() -> ! {
     loop {
         core::hint::spin_loop();
