@@ -2,7 +2,8 @@
 //! grid events and bad input as tables of rows, and the runners that
 //! execute them. A new case is a new row.
 //!
-//! - [`error`]: [`SuiteError`], why a row or a helper could not run.
+//! - [`error`]: [`SuiteError`], why a row or a helper could not run, and
+//!   [`PilError`], why a PIL session could not.
 //! - [`check`]: a measured number against its bound, a row's result, the
 //!   printed report and the failure message that names the row and the miss.
 //! - [`claims`]: rows of the paper's claims (time-domain scenarios, Nyquist,
@@ -23,4 +24,4 @@ pub mod pil;
 pub mod sim;
 pub mod workspace;
 
-pub use error::SuiteError;
+pub use error::{PilError, SuiteError};

@@ -7,34 +7,33 @@
 //! 1. [`Pil::get`] builds the image `hil-tests/pil-target` for
 //!    `thumbv7em-none-eabihf` (into `target/pil`) and finds
 //!    `qemu-system-arm`; without either it skips (or fails in CI, see there).
-//! 2. A [`Script`] (a row of a table: parameter set, VA design, events)
-//!    is played by [`record`] on the host in closed loop with a [`PlantModel`]:
-//!    the host's controller (the protocol's [`Machine`], the same code the
-//!    image runs) answers every tick, the plant turns the duties into the
-//!    next measurements. The result is a [`Recording`]: the requests and the
+//! 2. A row of a table is a plant-sim [`Scenario`](plant_sim::scenario::Scenario)
+//!    (`params/pil/`, `params/scenarios/`: converter, grid, events such as
+//!    sags, dc-link dips, NaN samples and reset + enable), played by
+//!    plant-sim's engine with the host's controller in the loop (the
+//!    protocol's [`Machine`], the same code the image runs):
+//!    [`closed_loop::run`] gives a [`Recording`], the requests and the
 //!    host's replies.
 //! 3. [`Pil::run`] replays the requests on the image under QEMU and returns
 //!    its replies; [`first_mismatch`] compares them word for word.
-//! 4. With timing on, each tick reply also carries SysTick counts, which
-//!    [`Timing`] turns into instructions per tick; [`CostReport`] sums them
-//!    up per operating case.
+//! 4. With timing on (a harness request, [`closed_loop::run_with`]), each
+//!    tick reply also carries SysTick counts, which [`Timing`] turns into
+//!    instructions per tick; [`CostReport`] sums them up per operating case.
 //!
-//! The recorder's plant is a trait, [`PlantModel`]; the synthetic model here,
-//! [`SyntheticGrid`], drives the event and cost tables (sags, dc-link dips,
-//! NaN samples that plant-sim's scenarios do not have).
+//! The image can also be in the loop itself, tick by tick over the
+//! [`lockstep`] channel (two named pipes): [`closed_loop::run`] with a
+//! [`lockstep::LockStep`] as the link.
 //!
-//! The closed loop with plant-sim's engine, on the scenarios of
-//! `params/scenarios/`, is [`closed_loop`]: the image in the loop tick by
-//! tick over the [`lockstep`] channel (two named pipes), or the host's
-//! [`Machine`] in the loop, which records the requests for a batch replay.
+//! Failures are [`PilError`]s.
 
 pub mod closed_loop;
 pub mod lockstep;
 /// The wire protocol (the `gfm-pil-protocol` crate, which the image uses too).
 pub use gfm_pil_protocol as protocol;
 
-use gfm_firmware::{Feedforward, Measurements, Output, ParamError, Params, Status, VaDesign};
-use protocol::{Config, HostBench, Machine, ParamSet, Record, Request};
+pub use crate::error::PilError;
+use gfm_firmware::{Output, Status};
+use protocol::{Record, Request};
 use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
@@ -131,8 +130,9 @@ pub fn missing_tools() -> Vec<String> {
 }
 
 /// Builds the image with cargo; its path.
-pub fn build_image() -> Result<PathBuf, String> {
-    let out = Command::new(tool("CARGO", "cargo"))
+pub fn build_image() -> Result<PathBuf, PilError> {
+    let cargo = tool("CARGO", "cargo");
+    let out = Command::new(&cargo)
         .current_dir(workspace_root())
         .args([
             "build",
@@ -148,12 +148,14 @@ pub fn build_image() -> Result<PathBuf, String> {
         .env_remove("CARGO_ENCODED_RUSTFLAGS")
         .env_remove("CARGO_BUILD_TARGET")
         .output()
-        .map_err(|e| format!("cannot start cargo: {e}"))?;
+        .map_err(|e| PilError::Spawn {
+            program: cargo,
+            reason: e.to_string(),
+        })?;
     if !out.status.success() {
-        return Err(format!(
-            "building the PIL image failed:\n{}",
-            String::from_utf8_lossy(&out.stderr)
-        ));
+        return Err(PilError::Build {
+            stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+        });
     }
     Ok(image_path())
 }
@@ -169,9 +171,9 @@ static PIL: OnceLock<Option<Pil>> = OnceLock::new();
 
 impl Pil {
     /// Starts QEMU on the image in `dir`, its console going to `log_path`.
-    fn spawn_qemu(&self, dir: &Path, log_path: &Path) -> Result<std::process::Child, String> {
-        let log = std::fs::File::create(log_path).map_err(|e| e.to_string())?;
-        let log2 = log.try_clone().map_err(|e| e.to_string())?;
+    fn spawn_qemu(&self, dir: &Path, log_path: &Path) -> Result<std::process::Child, PilError> {
+        let log = std::fs::File::create(log_path).map_err(|e| PilError::io(log_path, &e))?;
+        let log2 = log.try_clone().map_err(|e| PilError::io(log_path, &e))?;
         Command::new(&self.qemu)
             .current_dir(dir)
             .args(QEMU_ARGS)
@@ -181,7 +183,10 @@ impl Pil {
             .stdout(log)
             .stderr(log2)
             .spawn()
-            .map_err(|e| format!("cannot start {}: {e}", self.qemu.display()))
+            .map_err(|e| PilError::Spawn {
+                program: self.qemu.clone(),
+                reason: e.to_string(),
+            })
     }
 
     /// The PIL set-up, built once per process.
@@ -191,26 +196,33 @@ impl Pil {
     /// variable `CI` is not set: a developer without QEMU still gets a green
     /// suite. In CI a missing tool panics, as does a failing build anywhere.
     pub fn get() -> Option<&'static Pil> {
-        PIL.get_or_init(|| {
-            let missing = missing_tools();
-            if !missing.is_empty() {
-                let what = missing.join(" and ");
-                if std::env::var_os("CI").is_some() {
-                    panic!("PIL: missing {what}; CI must install it");
-                }
+        PIL.get_or_init(|| match Pil::new() {
+            Ok(pil) => Some(pil),
+            Err(e @ PilError::ToolsMissing(_)) if std::env::var_os("CI").is_none() => {
                 // Straight to stderr, past the test harness's capture: a skip
                 // must be seen.
                 let _ = writeln!(
                     std::io::stderr(),
-                    "PIL tests skipped: missing {what} (with CI set, this fails instead)"
+                    "PIL tests skipped: {e} (with CI set, this fails instead)"
                 );
-                return None;
+                None
             }
-            let image = build_image().unwrap_or_else(|e| panic!("{e}"));
-            let qemu = find_qemu().unwrap_or_else(|| panic!("qemu-system-arm vanished"));
-            Some(Pil { qemu, image })
+            Err(e @ PilError::ToolsMissing(_)) => panic!("{e}; CI must install it"),
+            Err(e) => panic!("{e}"),
         })
         .as_ref()
+    }
+
+    /// Builds the image and finds QEMU: [`PilError::ToolsMissing`] when
+    /// QEMU or the target is not installed, or why the build failed.
+    pub fn new() -> Result<Pil, PilError> {
+        let missing = missing_tools();
+        if !missing.is_empty() {
+            return Err(PilError::ToolsMissing(missing));
+        }
+        let image = build_image()?;
+        let qemu = find_qemu().ok_or_else(|| PilError::ToolsMissing(missing_tools()))?;
+        Ok(Pil { qemu, image })
     }
 
     /// The image.
@@ -225,7 +237,7 @@ impl Pil {
     /// directory, removed afterwards unless the environment variable
     /// `PIL_KEEP` is set (then its path is printed, and `pil-in.bin` there
     /// can be replayed by hand: `docs/pil.md`).
-    pub fn run(&self, requests: &[Request]) -> Result<Vec<Record>, String> {
+    pub fn run(&self, requests: &[Request]) -> Result<Vec<Record>, PilError> {
         let dir = scratch_dir()?;
         let result = self.run_in(&dir, requests);
         if std::env::var_os("PIL_KEEP").is_some() {
@@ -247,34 +259,49 @@ impl Pil {
         result
     }
 
-    fn run_in(&self, dir: &Path, requests: &[Request]) -> Result<Vec<Record>, String> {
+    fn run_in(&self, dir: &Path, requests: &[Request]) -> Result<Vec<Record>, PilError> {
         let input: Vec<u8> = requests
             .iter()
             .flat_map(|r| protocol::record_to_bytes(&r.encode()))
             .collect();
-        let in_name = protocol::INPUT_FILE.to_str().map_err(|e| e.to_string())?;
-        let out_name = protocol::OUTPUT_FILE.to_str().map_err(|e| e.to_string())?;
-        std::fs::write(dir.join(in_name), input).map_err(|e| format!("writing {in_name}: {e}"))?;
+        let (in_path, out_path) = (
+            session_file(dir, protocol::INPUT_FILE),
+            session_file(dir, protocol::OUTPUT_FILE),
+        );
+        std::fs::write(&in_path, input).map_err(|e| PilError::io(&in_path, &e))?;
         let log_path = dir.join("qemu.log");
         let mut child = self.spawn_qemu(dir, &log_path)?;
         let deadline = Instant::now() + SESSION_TIMEOUT;
+        let log = || std::fs::read_to_string(&log_path).unwrap_or_default();
         let status = loop {
-            match child.try_wait().map_err(|e| e.to_string())? {
-                Some(status) => break status,
-                None if Instant::now() > deadline => {
+            match child.try_wait() {
+                Ok(Some(status)) => break status,
+                Ok(None) if Instant::now() <= deadline => {
+                    std::thread::sleep(Duration::from_millis(5))
+                }
+                Ok(None) => {
                     let _ = child.kill();
                     let _ = child.wait();
-                    return Err(format!("QEMU did not finish within {SESSION_TIMEOUT:?}"));
+                    return Err(PilError::Timeout {
+                        limit: SESSION_TIMEOUT,
+                        log: log(),
+                    });
                 }
-                None => std::thread::sleep(Duration::from_millis(5)),
+                Err(e) => {
+                    return Err(PilError::Spawn {
+                        program: self.qemu.clone(),
+                        reason: format!("waiting for it: {e}"),
+                    })
+                }
             }
         };
-        let log = std::fs::read_to_string(&log_path).unwrap_or_default();
         if !status.success() {
-            return Err(format!("QEMU exited with {status}; its output:\n{log}"));
+            return Err(PilError::QemuFailed {
+                status: status.to_string(),
+                log: log(),
+            });
         }
-        let bytes =
-            std::fs::read(dir.join(out_name)).map_err(|e| format!("reading {out_name}: {e}"))?;
+        let bytes = std::fs::read(&out_path).map_err(|e| PilError::io(&out_path, &e))?;
         let replies: Vec<Record> = bytes
             .chunks_exact(protocol::RECORD_BYTES)
             .map(|c| {
@@ -284,163 +311,32 @@ impl Pil {
             })
             .collect();
         if replies.len() != requests.len() {
-            return Err(format!(
-                "{} requests but {} replies; QEMU said:\n{log}",
-                requests.len(),
-                replies.len()
-            ));
+            return Err(PilError::ReplyCount {
+                requests: requests.len(),
+                replies: replies.len(),
+                log: log(),
+            });
         }
         Ok(replies)
     }
 }
 
-fn scratch_dir() -> Result<PathBuf, String> {
+/// `name` (one of the protocol's file names) in the session directory `dir`.
+fn session_file(dir: &Path, name: &std::ffi::CStr) -> PathBuf {
+    dir.join(name.to_string_lossy().as_ref())
+}
+
+fn scratch_dir() -> Result<PathBuf, PilError> {
     use std::sync::atomic::{AtomicU32, Ordering};
     static N: AtomicU32 = AtomicU32::new(0);
     let n = N.fetch_add(1, Ordering::Relaxed);
     let dir = std::env::temp_dir().join(format!("gfm-pil-{}-{n}", std::process::id()));
-    std::fs::create_dir_all(&dir).map_err(|e| format!("creating {}: {e}", dir.display()))?;
+    std::fs::create_dir_all(&dir).map_err(|e| PilError::io(&dir, &e))?;
     Ok(dir)
 }
 
 // ---------------------------------------------------------------------------
-// Recording: a scenario played on the host, in closed loop with a plant.
-
-/// Where a recording's measurements come from: anything that turns the
-/// controller's outputs into the next tick's measurements.
-pub trait PlantModel {
-    /// The measurements sampled at the start of the coming tick.
-    fn measure(&mut self) -> Measurements<f32>;
-    /// The converter applies this tick's output for one period; the plant
-    /// advances to the next sampling instant.
-    fn actuate(&mut self, out: &Output<f32>);
-    /// A grid or sensor disturbance from now on.
-    fn apply(&mut self, event: &Disturbance);
-    /// The grid-voltage angle at the coming sampling instant \[rad\]: what a
-    /// PLL would hand the controller before it is enabled.
-    fn sync_angle_rad(&self) -> f32;
-}
-
-/// What happens to the grid or the sensors.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Disturbance {
-    /// The grid voltage's phase jumps by `rad`.
-    PhaseJump {
-        /// Jump \[rad\].
-        rad: f64,
-    },
-    /// The grid voltage's amplitude becomes `pu` of nominal.
-    Voltage {
-        /// Amplitude \[pu\].
-        pu: f64,
-    },
-    /// The dc-link voltage becomes `pu` of the peak phase voltage.
-    DcLink {
-        /// `V_dc / V_peak`.
-        pu: f64,
-    },
-    /// The next current sample of phase a reads NaN (a sensor glitch).
-    NanSample,
-}
-
-/// What happens at one tick of a scenario.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Event {
-    /// Something the plant does.
-    Grid(Disturbance),
-    /// An online feedforward retune (`set_feedforward`).
-    Retune(Feedforward<f32>),
-    /// New power references.
-    PowerReferences {
-        /// `P_r` \[pu\].
-        p_r_pu: f32,
-        /// `Q_r` \[pu\].
-        q_r_pu: f32,
-    },
-    /// `reset`, then `set_angle` to the grid, then `enable`.
-    ResetEnable,
-    /// Timing from now on with this many repeats (0: off).
-    Timing(u32),
-}
-
-/// What the image's controller is built from.
-// A handful per test run, passed by value: the size difference is harmless.
-#[allow(clippy::large_enum_variant)]
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Configuration {
-    /// A built-in set with its VA design, feedforward and delay compensation
-    /// (one `CONFIGURE`).
-    Builtin(Config),
-    /// Any parameter set, a user's own converter (`LOAD_PARAMS` records and
-    /// `CONFIGURE_LOADED`); the image runs `Params::<f32>::from_f64` of it.
-    User(Params<f64>),
-}
-
-impl From<Config> for Configuration {
-    fn from(c: Config) -> Self {
-        Configuration::Builtin(c)
-    }
-}
-
-impl Configuration {
-    /// The `f32` parameters both sides build their controller from.
-    pub fn params(&self) -> Params<f32> {
-        match self {
-            Configuration::Builtin(c) => c.params(),
-            Configuration::User(p) => Params::from_f64(p),
-        }
-    }
-
-    /// The set in `f64` (for the plant).
-    pub fn params_f64(&self) -> Params<f64> {
-        match self {
-            Configuration::Builtin(c) => {
-                let mut p = c.set.params();
-                p.va = c.va;
-                p.feedforward = c.feedforward.cast();
-                p.delay_compensation = c.delay_compensation;
-                p
-            }
-            Configuration::User(p) => *p,
-        }
-    }
-
-    /// The requests that build the controller.
-    pub fn requests(&self) -> Vec<Request> {
-        match self {
-            Configuration::Builtin(c) => vec![Request::Configure(*c)],
-            Configuration::User(p) => protocol::configure_params(&Params::from_f64(p)).to_vec(),
-        }
-    }
-}
-
-/// One row of a scenario table.
-#[derive(Clone, Debug)]
-pub struct Script {
-    /// Name in reports.
-    pub name: &'static str,
-    /// Controller configuration.
-    pub config: Configuration,
-    /// Initial `P_r` \[pu\].
-    pub p_r_pu: f32,
-    /// Initial `Q_r` \[pu\].
-    pub q_r_pu: f32,
-    /// Ticks to run.
-    pub ticks: usize,
-    /// Events, at a fraction of the run in `[0, 1)`.
-    pub events: Vec<(f64, Event)>,
-}
-
-impl Script {
-    /// The events that fall on tick `n`.
-    fn events_at(&self, n: usize) -> impl Iterator<Item = &Event> {
-        let ticks = self.ticks as f64;
-        self.events
-            .iter()
-            .filter(move |(at, _)| (at * ticks).round() as usize == n)
-            .map(|(_, e)| e)
-    }
-}
+// Recordings: a scenario played on the host, then on the image.
 
 /// A scenario played on the host: the requests, and the host's replies.
 #[derive(Clone, Debug, Default)]
@@ -452,13 +348,6 @@ pub struct Recording {
 }
 
 impl Recording {
-    fn push<B: protocol::Bench>(&mut self, m: &mut Machine<B>, r: Request) -> Record {
-        let reply = m.handle(&r);
-        self.requests.push(r);
-        self.expected.push(reply);
-        reply
-    }
-
     /// Number of `TICK` requests.
     pub fn ticks(&self) -> usize {
         self.requests
@@ -484,60 +373,6 @@ impl Recording {
         }
         counts
     }
-}
-
-/// Plays `s` on the host in closed loop with `plant`.
-///
-/// Each tick: the scenario's events for that tick, then the plant's
-/// measurements go to the host controller, whose output the plant applies.
-pub fn record(s: &Script, plant: &mut impl PlantModel) -> Recording {
-    let mut m = Machine::new(HostBench);
-    let mut rec = Recording::default();
-    let setup = std::iter::once(Request::Info)
-        .chain(s.config.requests())
-        .chain([
-            Request::SetPowerReferences {
-                p_r_pu: s.p_r_pu,
-                q_r_pu: s.q_r_pu,
-            },
-            Request::SetAngle {
-                theta_rad: plant.sync_angle_rad(),
-            },
-            Request::Enable,
-        ]);
-    for r in setup {
-        rec.push(&mut m, r);
-    }
-    for n in 0..s.ticks {
-        for e in s.events_at(n) {
-            match *e {
-                Event::Grid(g) => plant.apply(&g),
-                Event::Retune(ff) => {
-                    rec.push(&mut m, Request::SetFeedforward(ff));
-                }
-                Event::PowerReferences { p_r_pu, q_r_pu } => {
-                    rec.push(&mut m, Request::SetPowerReferences { p_r_pu, q_r_pu });
-                }
-                Event::ResetEnable => {
-                    rec.push(&mut m, Request::Reset);
-                    rec.push(
-                        &mut m,
-                        Request::SetAngle {
-                            theta_rad: plant.sync_angle_rad(),
-                        },
-                    );
-                    rec.push(&mut m, Request::Enable);
-                }
-                Event::Timing(repeats) => {
-                    rec.push(&mut m, Request::Timing { repeats });
-                }
-            }
-        }
-        let reply = rec.push(&mut m, Request::Tick(plant.measure()));
-        plant.actuate(&TickReply::from_record(&reply).output());
-    }
-    rec.push(&mut m, Request::End);
-    rec
 }
 
 /// Where image and host first disagree.
@@ -634,141 +469,6 @@ impl TickReply {
     /// Status and gate flag.
     pub fn status(&self) -> (Status, bool) {
         protocol::status_from_word(self.words[5]).unwrap_or((Status::Disabled, false))
-    }
-}
-
-// ---------------------------------------------------------------------------
-// A synthetic plant with the events plant-sim's scenarios do not have.
-
-/// A stiff three-phase grid behind the converter's filter `L_f`, `R_f`:
-/// the averaged converter voltage `e = (d - mean d) V_dc` (zero sequence
-/// dropped) drives `L_f di/dt = e - v - R_f i`, integrated exactly over one
-/// period with `e` and `v` held; `v` is a balanced sine at `f_base` whose
-/// amplitude and phase the events change. Measurements carry a small
-/// deterministic noise (0.1 % of the bases), so that many low-order bits
-/// of the inputs vary. Computed in `f64`, sampled as `f32`.
-#[derive(Clone, Debug)]
-pub struct SyntheticGrid {
-    v_peak_v: f64,
-    i_peak_a: f64,
-    v_dc_v: f64,
-    omega_rad_s: f64,
-    ts_s: f64,
-    decay: f64,
-    r_f_ohm: f64,
-    theta_rad: f64,
-    amplitude_pu: f64,
-    i_abc_a: [f64; 3],
-    nan_next: bool,
-    noise: u64,
-}
-
-impl SyntheticGrid {
-    /// Dc-link voltage in units of the peak phase voltage.
-    pub const V_DC_PU: f64 = 2.45;
-
-    /// The grid for a built-in parameter set, at angle `theta0_rad`.
-    pub fn new(set: ParamSet, theta0_rad: f64) -> Self {
-        Self::for_params(&set.params(), theta0_rad).expect("built-in sets validate")
-    }
-
-    /// The grid for any parameter set (its filter, bases and sampling),
-    /// at angle `theta0_rad`; the set's validation error if it is refused.
-    pub fn for_params(params: &Params<f64>, theta0_rad: f64) -> Result<Self, ParamError> {
-        let d = params.design()?;
-        Ok(Self {
-            v_peak_v: d.bases.v_peak_v,
-            i_peak_a: d.bases.i_peak_a,
-            v_dc_v: Self::V_DC_PU * d.bases.v_peak_v,
-            omega_rad_s: d.bases.omega_rad_s,
-            ts_s: d.ts_s,
-            decay: (-d.r_f_ohm / d.l_f_h * d.ts_s).exp(),
-            r_f_ohm: d.r_f_ohm,
-            theta_rad: theta0_rad,
-            amplitude_pu: 1.0,
-            i_abc_a: [0.0; 3],
-            nan_next: false,
-            noise: 0x2545_f491_4f6c_dd1d,
-        })
-    }
-
-    fn grid_voltage(&self) -> [f64; 3] {
-        let t = 2.0 * std::f64::consts::FRAC_PI_3;
-        let a = self.amplitude_pu * self.v_peak_v;
-        [
-            a * self.theta_rad.cos(),
-            a * (self.theta_rad - t).cos(),
-            a * (self.theta_rad + t).cos(),
-        ]
-    }
-
-    /// Uniform in `[-1, 1)` (xorshift64).
-    fn noise(&mut self) -> f64 {
-        self.noise ^= self.noise << 13;
-        self.noise ^= self.noise >> 7;
-        self.noise ^= self.noise << 17;
-        (self.noise >> 11) as f64 / (1u64 << 52) as f64 - 1.0
-    }
-}
-
-impl PlantModel for SyntheticGrid {
-    fn measure(&mut self) -> Measurements<f32> {
-        let v = self.grid_voltage();
-        let mut m = Measurements {
-            i_abc_a: [0.0; 3],
-            v_abc_v: [0.0; 3],
-            v_dc_v: (self.v_dc_v * (1.0 + 1e-3 * self.noise())) as f32,
-        };
-        let i = self.i_abc_a;
-        let measured = m.i_abc_a.iter_mut().zip(&mut m.v_abc_v);
-        for ((mi, mv), (ik, vk)) in measured.zip(i.iter().zip(&v)) {
-            *mi = (ik + 1e-3 * self.i_peak_a * self.noise()) as f32;
-            *mv = (vk + 1e-3 * self.v_peak_v * self.noise()) as f32;
-        }
-        if std::mem::take(&mut self.nan_next) {
-            m.i_abc_a[0] = f32::NAN;
-        }
-        m
-    }
-
-    fn actuate(&mut self, out: &Output<f32>) {
-        let v = self.grid_voltage();
-        let mean = out.duty.iter().map(|&d| f64::from(d)).sum::<f64>() / 3.0;
-        for (k, i) in self.i_abc_a.iter_mut().enumerate() {
-            // Gates blocked: no drive (the crude part), the current decays.
-            let e = if out.gates_enabled {
-                (f64::from(out.duty[k]) - mean) * self.v_dc_v
-            } else {
-                v[k]
-            };
-            *i = self.decay * *i + (1.0 - self.decay) * (e - v[k]) / self.r_f_ohm;
-        }
-        self.theta_rad =
-            (self.theta_rad + self.omega_rad_s * self.ts_s) % (2.0 * std::f64::consts::PI);
-    }
-
-    fn apply(&mut self, event: &Disturbance) {
-        match *event {
-            Disturbance::PhaseJump { rad } => self.theta_rad += rad,
-            Disturbance::Voltage { pu } => self.amplitude_pu = pu,
-            Disturbance::DcLink { pu } => self.v_dc_v = pu * self.v_peak_v,
-            Disturbance::NanSample => self.nan_next = true,
-        }
-    }
-
-    fn sync_angle_rad(&self) -> f32 {
-        gfm_firmware::wrap_angle(self.theta_rad) as f32
-    }
-}
-
-/// The configuration of a built-in set with the given VA design and its own
-/// feedforward.
-pub fn config(set: ParamSet, va: VaDesign) -> Config {
-    Config {
-        set,
-        va,
-        feedforward: set.params().feedforward.cast(),
-        delay_compensation: false,
     }
 }
 
@@ -1005,7 +705,7 @@ impl CostReport {
 mod tests {
     use super::protocol::*;
     use super::*;
-    use gfm_firmware::Fault;
+    use gfm_firmware::{Fault, Feedforward, Measurements, Params, VaDesign};
 
     #[test]
     fn every_request_survives_the_wire() {
@@ -1018,7 +718,12 @@ mod tests {
             Request::End,
             Request::Info,
             Request::Calibrate { n: 77 },
-            Request::Configure(config(ParamSet::TableII5kW, VaDesign::Imc)),
+            Request::Configure(Config {
+                set: ParamSet::TableII5kW,
+                va: VaDesign::Imc,
+                feedforward: Feedforward::LowPass { f_ff_hz: 150.0 },
+                delay_compensation: false,
+            }),
             Request::Configure(Config {
                 set: ParamSet::TableI,
                 va: VaDesign::Conventional,
@@ -1183,39 +888,5 @@ mod tests {
             .map(|r| m.handle(r)[1])
             .collect();
         assert_eq!(replies.last(), Some(&(1 + gfm_firmware::Param::LF as u32)));
-    }
-
-    #[test]
-    fn synthetic_grid_regulates_to_the_power_reference_on_the_host() {
-        for set in [ParamSet::TableI, ParamSet::TableII5kW] {
-            let s = Script {
-                name: "settle",
-                config: config(set, VaDesign::Imc).into(),
-                p_r_pu: 0.5,
-                q_r_pu: 0.0,
-                ticks: 20_000,
-                events: vec![],
-            };
-            let mut plant = SyntheticGrid::new(set, 0.3);
-            let rec = record(&s, &mut plant);
-            let statuses: Vec<_> = rec
-                .requests
-                .iter()
-                .zip(&rec.expected)
-                .filter(|(r, _)| matches!(r, Request::Tick(_)))
-                .map(|(_, e)| TickReply::from_record(e).status())
-                .collect();
-            assert!(
-                statuses
-                    .iter()
-                    .all(|(s, gates)| *gates && !matches!(s, Status::Fault(_))),
-                "{set:?}"
-            );
-            let last = TickReply::from_record(&rec.expected[rec.expected.len() - 2]).output();
-            assert!(
-                last.duty.iter().all(|d| (0.05..0.95).contains(d)),
-                "{set:?}: {last:?}"
-            );
-        }
     }
 }

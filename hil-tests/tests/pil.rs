@@ -1,9 +1,10 @@
 //! Processor-in-the-loop on QEMU's Cortex-M4F (`docs/pil.md`).
 //!
-//! Three tables, one loop each: the bit-exactness rows replay long
-//! closed-loop recordings with grid events on the image (the synthetic grid,
-//! and plant-sim's engine on scenarios of `params/scenarios/`) and compare
-//! every output bit with the host's `Controller<f32>`; the closed-loop rows
+//! Three tables, one loop each, every row a plant-sim scenario (`params/pil/`,
+//! `params/scenarios/`) run by plant-sim's engine: the bit-exactness rows
+//! replay long closed-loop recordings with grid, dc-link and sensor events
+//! on the image and compare every output bit with the host's
+//! `Controller<f32>`; the closed-loop rows
 //! run plant-sim scenarios with the image in the loop, tick by tick, and
 //! compare the verdicts with the host's; the cost rows time every tick of a
 //! shorter run that passes through normal operation, current limiting and a
@@ -12,14 +13,15 @@
 //! Skipped (with a message) when QEMU or the thumbv7em target is missing,
 //! unless `CI` is set: then it fails.
 
-use gfm_firmware::{Feedforward, Params, ParamsBuilder, Status, VaDesign};
+use gfm_firmware::{Params, Status};
 use hil_tests::pil::closed_loop::{self, ClosedLoop};
-use hil_tests::pil::protocol::{op, Config, HostBench, Machine, ParamSet, Record, Request};
+use hil_tests::pil::protocol::{op, HostBench, Machine, Record, Request};
 use hil_tests::pil::{
-    config, first_mismatch, record, Case, Configuration, CostReport, Disturbance, Event, Pil,
-    Recording, Script, SyntheticGrid, Timing, CALIBRATION_LOOPS, REPEATS,
+    first_mismatch, Case, CostReport, Pil, Recording, Timing, CALIBRATION_LOOPS, REPEATS,
 };
+use hil_tests::PilError;
 use plant_sim::engine::summary::{Segment, Summary};
+use plant_sim::scenario::Scenario;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Mutex, OnceLock};
 use std::time::{Duration, Instant};
@@ -27,210 +29,133 @@ use std::time::{Duration, Instant};
 /// Most instructions one IMC tick may take, whatever the case.
 const IMC_BUDGET_INSTRUCTIONS: u32 = 745;
 
-/// Ticks of each bit-exactness run (at least 20 000).
-const BIT_EXACT_TICKS: usize = 24_000;
+/// Fewest ticks of a bit-exactness run.
+const BIT_EXACT_MIN_TICKS: usize = 20_000;
 
-/// The grid events and commands of every bit-exactness run, at fractions
-/// of the run: an `f_ff` retune (50 or 150 Hz to 1.5 kHz), a phase jump, a
-/// sag, new references, a dc-link dip (voltage limiting), a NaN sample
-/// (fault) and reset + enable, and retunes through every feedforward mode.
-fn bit_exact_events() -> Vec<(f64, Event)> {
-    let low_pass = |f_ff_hz| Event::Retune(Feedforward::LowPass { f_ff_hz });
-    let grid = Event::Grid;
-    vec![
-        (0.25, low_pass(1500.0)),
-        (0.40, grid(Disturbance::PhaseJump { rad: 0.5 })),
-        (0.50, grid(Disturbance::Voltage { pu: 0.5 })),
-        (0.52, grid(Disturbance::Voltage { pu: 1.0 })),
-        (
-            0.60,
-            Event::PowerReferences {
-                p_r_pu: -0.3,
-                q_r_pu: 0.2,
-            },
-        ),
-        (0.65, grid(Disturbance::DcLink { pu: 1.6 })),
-        (
-            0.66,
-            grid(Disturbance::DcLink {
-                pu: SyntheticGrid::V_DC_PU,
-            }),
-        ),
-        (0.75, grid(Disturbance::NanSample)),
-        (0.80, Event::ResetEnable),
-        (0.85, Event::Retune(Feedforward::Unfiltered)),
-        (0.90, low_pass(50.0)),
-        (0.95, Event::Retune(Feedforward::Off)),
-    ]
-}
+/// The override that picks the conventional VA design (the files' is IMC).
+const CONVENTIONAL: &[&str] = &["converter.va=conventional"];
 
-/// The bit-exactness table: every VA design on Table I and Table II (5 kW).
-fn bit_exact_rows() -> Vec<Script> {
-    let mut rows = Vec::new();
-    for (set, set_name) in [
-        (ParamSet::TableI, "Table I"),
-        (ParamSet::TableII5kW, "Table II 5 kW"),
-    ] {
-        for (va, va_name) in [
-            (VaDesign::Imc, "IMC"),
-            (VaDesign::Conventional, "conventional"),
-        ] {
-            rows.push(Script {
-                name: leak(format!("{set_name}, {va_name}")),
-                config: config(set, va).into(),
-                p_r_pu: 0.5,
-                q_r_pu: 0.1,
-                ticks: BIT_EXACT_TICKS,
-                events: bit_exact_events(),
-            });
-        }
-    }
-    rows.push(Script {
-        name: "user's converter (10 kW, 400 V, 20 kHz), IMC, delay compensation",
-        config: Configuration::User(user_params()),
-        p_r_pu: 0.5,
-        q_r_pu: 0.1,
-        ticks: BIT_EXACT_TICKS,
-        events: bit_exact_events(),
-    });
-    rows
-}
+/// The bit-exactness table: a scenario of `params/` and the overrides of
+/// the row, recorded on the host (plant-sim's engine, the host's
+/// controller in the loop) and replayed on the image.
+///
+/// `pil/bit-exact-*` are 24 000 ticks through every kind of event the
+/// controller meets, at fixed fractions of the run: an `f_ff` retune (50
+/// or 150 Hz to 1.5 kHz), a phase jump, a sag, new references, a dc-link
+/// dip (voltage limiting), a NaN current sample (fault, latched), reset +
+/// enable, and retunes through every feedforward mode; on Table I and
+/// Table II (5 kW) with either VA design, and on a user's own converter
+/// (10 kW, 400 V, 20 kHz, IMC, delay compensation), which travels as
+/// parameter words (`LOAD_PARAMS`). The paper's scenarios follow: Table I
+/// conventional and IMC with an online `f_ff` retune (24 000 ticks each),
+/// Table II 5 kW conventional with two retunes (250 000 ticks).
+const BIT_EXACT_ROWS: [(&str, &[&str]); 8] = [
+    ("pil/bit-exact-table-i", &[]),
+    ("pil/bit-exact-table-i", CONVENTIONAL),
+    ("pil/bit-exact-table-ii-5kw", &[]),
+    ("pil/bit-exact-table-ii-5kw", CONVENTIONAL),
+    ("pil/bit-exact-user", &[]),
+    ("scenarios/sim-conv-ff-step", &[]),
+    ("scenarios/sim-imc-ff-step", &[]),
+    ("scenarios/lab-conv-ff-step", &[]),
+];
 
-/// A converter that is neither Table I nor Table II, written down as a user
-/// would (ratings, the filter in SI, the loop bandwidths), to show the PIL
-/// runs any valid parameter set.
-fn user_params() -> Params<f64> {
-    ParamsBuilder::new(10e3, 400.0, 20e3)
-        .filter_si(8e-3, 0.9)
-        .virtual_admittance_pu(0.3, 0.03)
-        .current_loop_hz(1500.0)
-        .feedforward(Feedforward::LowPass { f_ff_hz: 300.0 })
-        .power_loop_hz(2.0)
-        .delay_compensation(true)
-        .build()
-        .expect("the user's set validates")
-}
+/// Timing is on from this fraction of a cost run (after the start-up).
+const COST_TIMING_FROM: f64 = 0.05;
 
-/// The synthetic grid for a scenario's parameter set.
-fn plant_of(s: &Script) -> SyntheticGrid {
-    SyntheticGrid::for_params(&s.config.params_f64(), 0.3).expect("the row's set validates")
-}
-
-/// Scenarios of `params/scenarios/` in the bit-exactness table: plant-sim's
-/// engine with the host's controller in the loop (the protocol's `Machine`,
-/// `closed_loop::run`), the whole run recorded and replayed on the image.
-/// Table I conventional and IMC with an online `f_ff` retune (24 000 ticks
-/// each), Table II 5 kW conventional with two retunes (250 000 ticks).
-const BIT_EXACT_SCENARIOS: [&str; 3] = ["sim-conv-ff-step", "sim-imc-ff-step", "lab-conv-ff-step"];
-
-/// Ticks of each cost run.
-const COST_TICKS: usize = 1600;
-
-/// The events of every cost run: timing from 5 % (after the start-up), a
-/// deep sag that saturates the current reference, within it a dc-link sag
-/// that also saturates the voltage reference, a NaN sample (fault), and
-/// reset + enable (whose first tick primes the filters).
-fn cost_events() -> Vec<(f64, Event)> {
-    vec![
-        (0.05, Event::Timing(REPEATS)),
-        (0.35, Event::Grid(Disturbance::Voltage { pu: 0.2 })),
-        (0.45, Event::Grid(Disturbance::DcLink { pu: 0.6 })),
-        (
-            0.50,
-            Event::Grid(Disturbance::DcLink {
-                pu: SyntheticGrid::V_DC_PU,
-            }),
-        ),
-        (0.55, Event::Grid(Disturbance::Voltage { pu: 1.0 })),
-        (0.70, Event::Grid(Disturbance::NanSample)),
-        (0.80, Event::ResetEnable),
-    ]
-}
-
-/// The cost table: set, VA design, delay compensation, instruction budget.
-const COST_ROWS: [(ParamSet, &str, VaDesign, bool, Option<u32>); 6] = [
+/// The cost table: name, a scenario of `params/pil/`, its overrides, the
+/// instruction budget. `pil/cost-*` are 1600 ticks through normal
+/// operation, a deep sag that saturates the current reference, within it a
+/// dc-link dip that saturates the voltage reference too, a NaN current
+/// sample (fault, latched) and reset + enable (whose first tick primes the
+/// filters).
+const COST_ROWS: [(&str, &str, &[&str], Option<u32>); 7] = [
     (
-        ParamSet::TableI,
         "Table I, IMC",
-        VaDesign::Imc,
-        false,
+        "pil/cost-table-i",
+        &[],
         Some(IMC_BUDGET_INSTRUCTIONS),
     ),
     (
-        ParamSet::TableI,
         "Table I, conventional",
-        VaDesign::Conventional,
-        false,
+        "pil/cost-table-i",
+        CONVENTIONAL,
         None,
     ),
     (
-        ParamSet::TableII5kW,
         "Table II 5 kW, IMC",
-        VaDesign::Imc,
-        false,
+        "pil/cost-table-ii-5kw",
+        &[],
         Some(IMC_BUDGET_INSTRUCTIONS),
     ),
     (
-        ParamSet::TableII5kW,
         "Table II 5 kW, conventional",
-        VaDesign::Conventional,
-        false,
+        "pil/cost-table-ii-5kw",
+        CONVENTIONAL,
         None,
     ),
     (
-        ParamSet::TableII5kW,
         "Table II 5 kW, IMC, delay compensation",
-        VaDesign::Imc,
-        true,
+        "pil/cost-table-ii-5kw",
+        &["converter.delay_compensation=true"],
         Some(IMC_BUDGET_INSTRUCTIONS),
     ),
     (
-        ParamSet::TableII5kW,
         "Table II 5 kW, conventional, delay compensation",
-        VaDesign::Conventional,
-        true,
+        "pil/cost-table-ii-5kw",
+        &[
+            "converter.va=conventional",
+            "converter.delay_compensation=true",
+        ],
         None,
+    ),
+    (
+        "user's converter (10 kW, 400 V, 20 kHz), IMC, delay compensation",
+        "pil/cost-user",
+        &[],
+        Some(IMC_BUDGET_INSTRUCTIONS),
     ),
 ];
 
-fn cost_rows() -> Vec<(Script, Option<u32>)> {
-    COST_ROWS
-        .iter()
-        .map(|&(set, name, va, delay_compensation, budget)| {
-            let scenario = Script {
-                name,
-                config: Config {
-                    delay_compensation,
-                    ..config(set, va)
-                }
-                .into(),
-                p_r_pu: 0.5,
-                q_r_pu: 0.1,
-                ticks: COST_TICKS,
-                events: cost_events(),
-            };
-            (scenario, budget)
-        })
-        .chain(std::iter::once((
-            Script {
-                name: "user's converter (10 kW, 400 V, 20 kHz), IMC, delay compensation",
-                config: Configuration::User(user_params()),
-                p_r_pu: 0.5,
-                q_r_pu: 0.1,
-                ticks: COST_TICKS,
-                events: cost_events(),
-            },
-            Some(IMC_BUDGET_INSTRUCTIONS),
-        )))
-        .collect()
+/// `params/NAME.toml` with `overrides`.
+fn load(name: &str, overrides: &[&str]) -> Scenario {
+    closed_loop::load(name, overrides).unwrap_or_else(|e| panic!("{name}: {e}"))
 }
 
-fn leak(s: String) -> &'static str {
-    Box::leak(s.into_boxed_str())
+/// A row's name in reports: the file and its overrides, as for `plant-sim run`.
+fn row_name(name: &str, overrides: &[&str]) -> String {
+    std::iter::once(name.to_string())
+        .chain(overrides.iter().map(|o| format!("--set {o}")))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+/// `s` played on the host (plant-sim's engine with the protocol's
+/// `Machine` in the loop) with the harness's `(tick, request)`s: the
+/// requests for the image and the host's replies.
+fn record(s: &Scenario, harness: &[(u64, Request)]) -> Recording {
+    let cl = closed_loop::run_with(s, &mut Machine::new(HostBench), "f32", harness)
+        .unwrap_or_else(|e| panic!("{}: {e}", s.file.display()));
+    // The protocol's controller is the engine's, tick for tick.
+    assert_eq!(
+        cl.differing_ticks,
+        0,
+        "{}: {:?}",
+        s.file.display(),
+        cl.first_difference
+    );
+    cl.recording
+}
+
+/// A cost row's recording: timing on from [`COST_TIMING_FROM`] of the run.
+fn cost_recording(file: &str, overrides: &[&str]) -> Recording {
+    let s = load(file, overrides);
+    let from = (COST_TIMING_FROM * s.ticks() as f64).round() as u64;
+    record(&s, &[(from, Request::Timing { repeats: REPEATS })])
 }
 
 /// The image's replies of one session, or why it failed.
-type Session = Result<Vec<Record>, String>;
+type Session = Result<Vec<Record>, PilError>;
 
 /// Runs `recordings` on the image, one QEMU session per core at a time.
 fn run_all(pil: &Pil, recordings: &[Recording]) -> Vec<Vec<Record>> {
@@ -259,34 +184,26 @@ fn run_all(pil: &Pil, recordings: &[Recording]) -> Vec<Vec<Record>> {
         .collect()
 }
 
-/// `params/scenarios/NAME.toml`.
-fn plant_sim_scenario(name: &str) -> plant_sim::scenario::Scenario {
-    closed_loop::scenario(name).unwrap_or_else(|e| panic!("{e}"))
-}
-
 #[test]
 fn image_outputs_match_the_host_bit_for_bit() {
     let Some(pil) = Pil::get() else { return };
-    let (mut names, mut recordings): (Vec<String>, Vec<Recording>) = bit_exact_rows()
+    let (names, recordings): (Vec<String>, Vec<Recording>) = BIT_EXACT_ROWS
         .iter()
-        .map(|s| {
-            let rec = record(s, &mut plant_of(s));
-            (format!("synthetic grid, {}", s.name), rec)
-        })
+        .map(|&(file, sets)| (row_name(file, sets), record(&load(file, sets), &[])))
         .unzip();
-    for name in BIT_EXACT_SCENARIOS {
-        let s = plant_sim_scenario(name);
-        let cl = closed_loop::run(&s, &mut Machine::new(HostBench), "f32")
-            .unwrap_or_else(|e| panic!("{name}: {e}"));
-        // The protocol's controller is the engine's, tick for tick.
-        assert_eq!(cl.differing_ticks, 0, "{name}: {:?}", cl.first_difference);
-        names.push(format!("plant-sim {name}"));
-        recordings.push(cl.recording);
-    }
     let actual = run_all(pil, &recordings);
     let mut failures = Vec::new();
     for ((name, rec), act) in names.iter().zip(&recordings).zip(&actual) {
-        assert!(rec.ticks() >= 20_000, "{name}: only {} ticks", rec.ticks());
+        assert!(
+            rec.ticks() >= BIT_EXACT_MIN_TICKS,
+            "{name}: only {} ticks",
+            rec.ticks()
+        );
+        if name.starts_with("pil/") {
+            // The events reached the controller: it tripped and was restarted.
+            assert!(rec.cases().contains_key(&Case::Fault), "{name}: no fault");
+            assert!(rec.requests.contains(&Request::Reset), "{name}: no reset");
+        }
         match first_mismatch(rec, act) {
             None => {
                 let cases: Vec<String> = rec
@@ -362,26 +279,25 @@ fn verdict_text(s: &Segment) -> String {
     }
 }
 
-fn check_verdict(who: &str, seg: &Segment, want: Verdict) -> Result<(), String> {
+/// How `seg` misses the verdict `want`, if it does.
+fn verdict_miss(who: &str, seg: &Segment, want: Verdict) -> Option<String> {
     let ok = match want {
         Verdict::Stable => seg.stable == Some(true),
         Verdict::Unstable(lo, hi) => {
             seg.stable == Some(false) && seg.dominant_hz.is_some_and(|f| (lo..=hi).contains(&f))
         }
     };
-    if ok {
-        Ok(())
-    } else {
-        Err(format!(
+    (!ok).then(|| {
+        format!(
             "{who}: segment from {} s: {} (want {want:?})",
             seg.t_start_s,
             verdict_text(seg)
-        ))
-    }
+        )
+    })
 }
 
 /// The host-only summary and the PIL run (with its wall time) of one row.
-fn closed_loop_row(pil: &Pil, name: &str) -> Result<(Summary, ClosedLoop, Duration), String> {
+fn closed_loop_row(pil: &Pil, name: &str) -> Result<(Summary, ClosedLoop, Duration), PilError> {
     let s = closed_loop::scenario(name)?;
     let (_, host) = closed_loop::on_host(&s)?;
     let started = Instant::now();
@@ -395,14 +311,14 @@ fn closed_loop_row(pil: &Pil, name: &str) -> Result<(Summary, ClosedLoop, Durati
 fn closed_loop_pil_gives_the_hosts_verdicts_tick_for_tick() {
     let Some(pil) = Pil::get() else { return };
     // One QEMU session per row, side by side.
-    let runs: Vec<Result<_, String>> = std::thread::scope(|scope| {
+    let runs: Vec<Result<_, PilError>> = std::thread::scope(|scope| {
         let handles: Vec<_> = CLOSED_LOOP_ROWS
             .iter()
             .map(|&(name, _)| scope.spawn(move || closed_loop_row(pil, name)))
             .collect();
         handles
             .into_iter()
-            .map(|h| h.join().unwrap_or_else(|_| Err("panicked".into())))
+            .map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
             .collect()
     });
     let mut failures = Vec::new();
@@ -435,7 +351,8 @@ fn closed_loop_pil_gives_the_hosts_verdicts_tick_for_tick() {
                 p.event.as_deref().unwrap_or("(start)")
             );
         }
-        let last_event_s = plant_sim_scenario(name)
+        let last_event_s = closed_loop::scenario(name)
+            .unwrap_or_else(|e| panic!("{e}"))
             .events
             .iter()
             .map(|e| e.t_s)
@@ -457,10 +374,10 @@ fn closed_loop_pil_gives_the_hosts_verdicts_tick_for_tick() {
             ));
         }
         for (seg, &w) in host.segments.iter().zip(want.iter()) {
-            failures.extend(check_verdict(&format!("{name} on the host"), seg, w).err());
+            failures.extend(verdict_miss(&format!("{name} on the host"), seg, w));
         }
         for (seg, &w) in pil_run.segments.iter().zip(want.iter()) {
-            failures.extend(check_verdict(&format!("{name} with the image"), seg, w).err());
+            failures.extend(verdict_miss(&format!("{name} with the image"), seg, w));
         }
         let same = pil_run.segments == host.segments
             && pil_run.fault == host.fault
@@ -482,11 +399,10 @@ fn cost_reports() -> &'static [(CostReport, Option<u32>)] {
         let Some(pil) = Pil::get() else {
             return Vec::new();
         };
-        let rows = cost_rows();
-        let recordings: Vec<Recording> = rows
+        let recordings: Vec<Recording> = COST_ROWS
             .iter()
-            .map(|(s, _)| {
-                let mut rec = record(s, &mut plant_of(s));
+            .map(|&(_, file, sets, _)| {
+                let mut rec = cost_recording(file, sets);
                 // Calibrate SysTick in the same session, before the run.
                 let calibration = CALIBRATION_LOOPS.map(|n| Request::Calibrate { n });
                 rec.requests.splice(0..0, calibration);
@@ -496,12 +412,11 @@ fn cost_reports() -> &'static [(CostReport, Option<u32>)] {
             .collect();
         let actual = run_all(pil, &recordings);
         let mut reports = Vec::new();
-        for (((s, budget), rec), act) in rows.iter().zip(&recordings).zip(&actual) {
+        for ((&(name, _, _, budget), rec), act) in COST_ROWS.iter().zip(&recordings).zip(&actual) {
             let k = Timing::instructions_per_count(&act[0], &act[1]);
             assert!(
                 (k - 40.0).abs() < 1e-3,
-                "{}: SysTick calibration gave {k} instructions per count",
-                s.name
+                "{name}: SysTick calibration gave {k} instructions per count"
             );
             // The timed replay must still be the host's, bit for bit.
             let replay = Recording {
@@ -509,9 +424,9 @@ fn cost_reports() -> &'static [(CostReport, Option<u32>)] {
                 expected: rec.expected[2..].to_vec(),
             };
             if let Some(m) = first_mismatch(&replay, &act[2..]) {
-                panic!("{}: timed run differs from the host at {m}", s.name);
+                panic!("{name}: timed run differs from the host at {m}");
             }
-            reports.push((CostReport::new(s.name, &replay, &act[2..], k), *budget));
+            reports.push((CostReport::new(name, &replay, &act[2..], k), budget));
         }
         let text: String = reports.iter().map(|(r, _)| r.table() + "\n").collect();
         println!("instructions per tick (exact, {REPEATS} repeats per tick):\n\n{text}");
@@ -582,8 +497,8 @@ fn lock_step_gives_the_batch_replies_and_instruction_counts() {
     let Some(pil) = Pil::get() else { return };
     // A timed cost run (normal, limiting, fault, reset and enable), once
     // as a file and once tick by tick through the pipes.
-    let (s, _) = &cost_rows()[2];
-    let rec = record(s, &mut plant_of(s));
+    let (name, file, sets, _) = COST_ROWS[2];
+    let rec = cost_recording(file, sets);
     let batch = pil.run(&rec.requests).unwrap_or_else(|e| panic!("{e}"));
     let mut link = pil.lock_step().unwrap_or_else(|e| panic!("{e}"));
     let (mut piped, mut pending) = (Vec::new(), Vec::new());
@@ -600,17 +515,16 @@ fn lock_step_gives_the_batch_replies_and_instruction_counts() {
         expected: batch.clone(),
     };
     if let Some(m) = first_mismatch(&as_batch, &piped) {
-        panic!("{}: lock step differs from the batch at {m}", s.name);
+        panic!("{name}: lock step differs from the batch at {m}");
     }
     // Raw SysTick counts may differ by one (the harness runs other code
     // between ticks), the instructions per tick may not.
-    let batch_cost = CostReport::new(s.name, &rec, &batch, 40.0);
-    let piped_cost = CostReport::new(s.name, &rec, &piped, 40.0);
+    let batch_cost = CostReport::new(name, &rec, &batch, 40.0);
+    let piped_cost = CostReport::new(name, &rec, &piped, 40.0);
     assert_eq!(batch_cost.cases, piped_cost.cases);
     assert!(batch_cost.case(Case::Normal).is_some_and(|c| c.ticks > 500));
     println!(
-        "{}: {} requests, lock step = batch, instruction counts included",
-        s.name,
+        "{name}: {} requests, lock step = batch, instruction counts included",
         rec.requests.len()
     );
 }
@@ -963,21 +877,27 @@ fn hot_path_reaches_no_soft_float_panic_or_fused_routine() {
 fn api_calls_are_timed_and_bounded() {
     use hil_tests::pil::protocol::{call, NO_TIMING};
     let Some(pil) = Pil::get() else { return };
-    let columns: [(&str, Configuration); 4] = [
-        (
-            "Table II 5 kW, IMC",
-            config(ParamSet::TableII5kW, VaDesign::Imc).into(),
-        ),
+    // The cost rows' converters, without their events, after 400 ticks.
+    let columns: [(&str, &str, &[&str]); 4] = [
+        ("Table II 5 kW, IMC", "pil/cost-table-ii-5kw", &[]),
         (
             "Table II 5 kW, conv.",
-            config(ParamSet::TableII5kW, VaDesign::Conventional).into(),
+            "pil/cost-table-ii-5kw",
+            CONVENTIONAL,
         ),
-        (
-            "Table I, IMC",
-            config(ParamSet::TableI, VaDesign::Imc).into(),
-        ),
-        ("user's, IMC", Configuration::User(user_params())),
+        ("Table I, IMC", "pil/cost-table-i", &[]),
+        ("user's, IMC", "pil/cost-user", &[]),
     ];
+    let scenarios: Vec<Scenario> = columns
+        .iter()
+        .map(|&(_, file, sets)| {
+            let mut s = load(file, sets);
+            s.events.clear();
+            let ticks = 400.0 * s.ts_s();
+            s.with_duration(ticks)
+                .unwrap_or_else(|e| panic!("{file}: {e}"))
+        })
+        .collect();
     // (label, call, a, b): `enable` and `start` are timed on a disabled
     // controller (on a running one they do nothing), after a `DISABLE`; the
     // two supervisor ticks on copies `prepare_call` puts in that state.
@@ -1020,11 +940,8 @@ fn api_calls_are_timed_and_bounded() {
         ("tick() while waiting", call::TICK_WAITING, 0.3, 0.0),
     ];
     // The supervisor ticks are timed in the state they name.
-    for (_, cfg) in &columns {
-        let p = match cfg {
-            Configuration::User(p) => Params::<f32>::from_f64(p),
-            Configuration::Builtin(c) => Params::<f32>::from_f64(&c.set.params()),
-        };
+    for s in &scenarios {
+        let p = Params::<f32>::from_f64(&s.converter);
         let mut c = gfm_firmware::Controller::new(&p).expect("valid");
         let m = hil_tests::pil::protocol::prepare_call(&mut c, call::TICK_SYNCHRONISING, 0.3, 0.0);
         assert_eq!(c.tick(&m).status, Status::Synchronising);
@@ -1032,18 +949,10 @@ fn api_calls_are_timed_and_bounded() {
         let m = hil_tests::pil::protocol::prepare_call(&mut c, call::TICK_WAITING, 0.3, 0.0);
         assert!(matches!(c.tick(&m).status, Status::Waiting(_)));
     }
-    let recordings: Vec<Recording> = columns
+    let recordings: Vec<Recording> = scenarios
         .iter()
-        .map(|(name, cfg)| {
-            let s = Script {
-                name,
-                config: *cfg,
-                p_r_pu: 0.5,
-                q_r_pu: 0.1,
-                ticks: 400,
-                events: vec![(0.99, Event::Timing(REPEATS))],
-            };
-            let mut rec = record(&s, &mut plant_of(&s));
+        .map(|s| {
+            let mut rec = record(s, &[(396, Request::Timing { repeats: REPEATS })]);
             let end = rec.requests.pop().expect("END");
             rec.expected.pop();
             let mut m = Machine::new(HostBench);
@@ -1113,7 +1022,7 @@ fn api_calls_are_timed_and_bounded() {
         }
     }
     let mut text = String::from("| call |");
-    for (name, _) in &columns {
+    for (name, ..) in &columns {
         text += &format!(" {name} |");
     }
     text += "\n|---|---:|---:|---:|---:|\n";

@@ -1,28 +1,31 @@
-//! The closed loop with plant-sim's engine: a scenario of `params/scenarios/`
+//! The closed loop with plant-sim's engine: a scenario of `params/`
 //! (the averaged plant, its grid and events) with the firmware in the loop
 //! on the image, tick by tick over the [`LockStep`] channel, or on the
 //! host's own protocol [`Machine`] (which makes a [`Recording`] for a batch
-//! replay).
+//! replay: every table of `hil-tests/tests/pil.rs` is recorded so).
 //!
 //! Every period, [`Engine::step_with`] ticks the engine's own
 //! `Controller<f32>` on the sampled measurements, and [`run`] sends the
 //! [`Command`]s the engine gave that controller since its last tick (the
 //! start-up synchronisation and `enable`, the reference ramp, the events'
-//! `set_feedforward` and `set_power_references`) and the `TICK` to the
-//! [`Link`]; the link's output drives the plant. The engine's output is
+//! `set_feedforward`, `set_power_references` and reset + enable) and the
+//! `TICK` to the [`Link`]; the link's output drives the plant. The
+//! harness may add requests of its own before a tick's commands
+//! ([`run_with`]: `TIMING`, which changes how the image is measured, not
+//! what it computes, so it is no scenario action). The engine's output is
 //! kept for comparison only: a tick whose output words differ counts in
 //! [`ClosedLoop::differing_ticks`]. The trace is summarised with the
 //! engine's own [`summarise`], so the verdicts per segment can be set
 //! against a host-only run ([`on_host`]).
 
 use super::lockstep::LockStep;
-use super::protocol::{self, op, Bench, Config, Machine, ParamSet, Record, Request};
-use super::{Recording, TickReply};
+use super::protocol::{self, Bench, Config, Machine, ParamSet, Record, Request};
+use super::{PilError, Recording, TickReply};
 use gfm_firmware::Params;
 use plant_sim::engine::summary::{summarise, Summary};
 use plant_sim::engine::trace::Trace;
 use plant_sim::engine::{Command, Engine};
-use plant_sim::scenario::Scenario;
+use plant_sim::scenario::{Override, Scenario};
 use std::path::PathBuf;
 
 /// Keep every this many periods as a full sample in the trace (the
@@ -32,33 +35,42 @@ const DECIMATE: u64 = 100;
 /// Whoever runs the controller: the image in lock step, or the host.
 pub trait Link {
     /// Carries out `requests` in order; one reply each.
-    fn exchange(&mut self, requests: &[Request]) -> Result<Vec<Record>, String>;
+    fn exchange(&mut self, requests: &[Request]) -> Result<Vec<Record>, PilError>;
 }
 
 impl Link for LockStep {
-    fn exchange(&mut self, requests: &[Request]) -> Result<Vec<Record>, String> {
+    fn exchange(&mut self, requests: &[Request]) -> Result<Vec<Record>, PilError> {
         LockStep::exchange(self, requests)
     }
 }
 
 impl<B: Bench> Link for Machine<B> {
-    fn exchange(&mut self, requests: &[Request]) -> Result<Vec<Record>, String> {
+    fn exchange(&mut self, requests: &[Request]) -> Result<Vec<Record>, PilError> {
         Ok(requests.iter().map(|r| self.handle(r)).collect())
     }
 }
 
-/// `params/scenarios/NAME.toml`, loaded and validated.
-pub fn scenario(name: &str) -> Result<Scenario, String> {
-    let path: PathBuf = super::workspace_root().join(format!("params/scenarios/{name}.toml"));
-    Scenario::load(&path).map_err(|e| e.to_string())
+/// `params/NAME.toml` (`scenarios/sim-conv-ff-step`, `pil/cost-table-i`),
+/// with `overrides` (`converter.va=conventional`, as `plant-sim run --set`
+/// takes them), loaded and validated.
+pub fn load(name: &str, overrides: &[&str]) -> Result<Scenario, PilError> {
+    let path: PathBuf = super::workspace_root().join(format!("params/{name}.toml"));
+    let sets = overrides
+        .iter()
+        .map(|o| Override::parse(o))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(Scenario::load_with(&path, &sets)?)
 }
 
-/// The `CONFIGURE` that builds the scenario's controller on the image: a
-/// built-in parameter set with the scenario's VA design, feedforward and
-/// delay compensation. An error if no set gives the very same `f32`
-/// parameters as the scenario's converter (the protocol cannot send
-/// arbitrary parameters).
-pub fn config_of(s: &Scenario) -> Result<Config, String> {
+/// `params/scenarios/NAME.toml`, loaded and validated.
+pub fn scenario(name: &str) -> Result<Scenario, PilError> {
+    load(&format!("scenarios/{name}"), &[])
+}
+
+/// The built-in parameter set, with the scenario's VA design, feedforward
+/// and delay compensation, that gives the very same `f32` parameters as the
+/// scenario's converter, if there is one.
+pub fn config_of(s: &Scenario) -> Option<Config> {
     let want = Params::<f32>::from_f64(&s.converter);
     [ParamSet::TableI, ParamSet::TableII1kW, ParamSet::TableII5kW]
         .into_iter()
@@ -69,14 +81,17 @@ pub fn config_of(s: &Scenario) -> Result<Config, String> {
             delay_compensation: s.converter.delay_compensation,
         })
         .find(|c| c.params() == want)
-        .ok_or_else(|| {
-            format!(
-                "{}: the converter is no built-in parameter set (Table I, Table II 1 kW or \
-                 5 kW, up to the VA design, f_ff and the delay compensation), which is all \
-                 the PIL image can build",
-                s.file.display()
-            )
-        })
+}
+
+/// The requests that build the scenario's controller on the image: one
+/// `CONFIGURE` of a built-in set ([`config_of`]), or, for any other
+/// converter (a user's own), its parameter words (`LOAD_PARAMS` records,
+/// then `CONFIGURE_LOADED`: the image runs `Params::<f32>::from_f64` of it).
+pub fn configure_requests(s: &Scenario) -> Vec<Request> {
+    match config_of(s) {
+        Some(c) => vec![Request::Configure(c)],
+        None => protocol::configure_params(&Params::from_f64(&s.converter)).to_vec(),
+    }
 }
 
 /// The request that makes the same call on the image's controller.
@@ -88,6 +103,7 @@ pub fn request_of(c: &Command<f32>) -> Request {
         }
         Command::Feedforward(ff) => Request::SetFeedforward(ff),
         Command::Enable => Request::Enable,
+        Command::Reset => Request::Reset,
     }
 }
 
@@ -119,32 +135,36 @@ pub struct ClosedLoop {
 }
 
 /// Sends `requests`, records them and the replies, and checks that every
-/// command was carried out (result 0) and every tick had a controller.
+/// command was carried out (result 0; for `TIMING`, the repeats asked for)
+/// and every tick had a controller.
 fn exchange(
     link: &mut impl Link,
     rec: &mut Recording,
     requests: &[Request],
-) -> Result<Vec<Record>, String> {
+) -> Result<Vec<Record>, PilError> {
     let replies = link.exchange(requests)?;
     if replies.len() != requests.len() {
-        return Err(format!(
-            "{} requests, {} replies",
-            requests.len(),
-            replies.len()
-        ));
+        return Err(PilError::ReplyCount {
+            requests: requests.len(),
+            replies: replies.len(),
+            log: String::new(),
+        });
     }
     for (req, rep) in requests.iter().zip(&replies) {
         let code = req.encode()[0];
-        let refused = match code {
-            op::TICK => rep[6] == protocol::NOT_CONFIGURED,
-            op::END => false,
+        let refused = match *req {
+            Request::Tick(_) => rep[6] == protocol::NOT_CONFIGURED,
+            Request::End => false,
+            // The reply carries the repeats in force (clamped to the most).
+            Request::Timing { repeats } => rep[1] != repeats,
             _ => rep[1] != 0,
         };
         if rep[0] != code || refused {
-            return Err(format!(
-                "after {} ticks: {req:?} got {rep:08x?}",
-                rec.ticks()
-            ));
+            return Err(PilError::Refused {
+                tick: rec.ticks(),
+                request: *req,
+                reply: *rep,
+            });
         }
     }
     rec.requests.extend_from_slice(requests);
@@ -154,38 +174,52 @@ fn exchange(
 
 /// Runs `s` to its end with `link`'s controller driving the plant (see the
 /// [module docs](self)); `controller` names it in the summary.
-pub fn run(s: &Scenario, link: &mut impl Link, controller: &str) -> Result<ClosedLoop, String> {
+pub fn run(s: &Scenario, link: &mut impl Link, controller: &str) -> Result<ClosedLoop, PilError> {
+    run_with(s, link, controller, &[])
+}
+
+/// [`run`], with the harness's own `(tick, request)`s sent before the
+/// commands of that tick (in tick order), such as `TIMING` from a tick on.
+pub fn run_with(
+    s: &Scenario,
+    link: &mut impl Link,
+    controller: &str,
+    harness: &[(u64, Request)],
+) -> Result<ClosedLoop, PilError> {
     let mut rec = Recording::default();
-    exchange(link, &mut rec, &[Request::Configure(config_of(s)?)])?;
-    let mut engine = Engine::<f32>::new(s).map_err(|e| e.to_string())?;
+    exchange(link, &mut rec, &configure_requests(s))?;
+    let mut engine = Engine::<f32>::new(s)?;
     let mut trace = Trace::new(s.ts_s(), DECIMATE, engine.ticks_total());
     let (mut differing_ticks, mut first_difference) = (0, None);
+    let mut harness = harness.iter().peekable();
     while !engine.is_done() {
         let tick = engine.ticks_done();
+        let mut requests: Vec<Request> = Vec::new();
+        while let Some((_, r)) = harness.next_if(|(k, _)| *k <= tick) {
+            requests.push(*r);
+        }
         let mut failed = None;
-        engine
-            .step_with(|commands, m, host| {
-                let mut requests: Vec<Request> = commands.iter().map(request_of).collect();
-                requests.push(Request::Tick(*m));
-                let reply = match exchange(link, &mut rec, &requests) {
-                    Ok(replies) => TickReply::from_record(&replies[replies.len() - 1]),
-                    Err(e) => {
-                        failed = Some(e);
-                        return *host;
-                    }
-                };
-                let host_words = protocol::output_words(host);
-                if reply.words != host_words {
-                    differing_ticks += 1;
-                    first_difference.get_or_insert(Difference {
-                        tick,
-                        host: host_words,
-                        link: reply.words,
-                    });
+        engine.step_with(|commands, m, host| {
+            requests.extend(commands.iter().map(request_of));
+            requests.push(Request::Tick(*m));
+            let reply = match exchange(link, &mut rec, &requests) {
+                Ok(replies) => TickReply::from_record(&replies[replies.len() - 1]),
+                Err(e) => {
+                    failed = Some(e);
+                    return *host;
                 }
-                reply.output()
-            })
-            .map_err(|e| e.to_string())?;
+            };
+            let host_words = protocol::output_words(host);
+            if reply.words != host_words {
+                differing_ticks += 1;
+                first_difference.get_or_insert(Difference {
+                    tick,
+                    host: host_words,
+                    link: reply.words,
+                });
+            }
+            reply.output()
+        })?;
         if let Some(e) = failed {
             return Err(e);
         }
@@ -193,11 +227,10 @@ pub fn run(s: &Scenario, link: &mut impl Link, controller: &str) -> Result<Close
     }
     let end = exchange(link, &mut rec, &[Request::End])?;
     if u64::from(end[0][1]) != engine.ticks_done() {
-        return Err(format!(
-            "the link ran {} ticks, the engine {}",
-            end[0][1],
-            engine.ticks_done()
-        ));
+        return Err(PilError::TickCount {
+            link: u64::from(end[0][1]),
+            engine: engine.ticks_done(),
+        });
     }
     let summary = summarise(s, &trace, controller);
     Ok(ClosedLoop {
@@ -211,10 +244,10 @@ pub fn run(s: &Scenario, link: &mut impl Link, controller: &str) -> Result<Close
 
 /// `s` on the host alone (the engine's own `Controller<f32>` drives the
 /// plant, as `plant-sim run` does): its trace and summary.
-pub fn on_host(s: &Scenario) -> Result<(Trace, Summary), String> {
-    let mut engine = Engine::<f32>::new(s).map_err(|e| e.to_string())?;
+pub fn on_host(s: &Scenario) -> Result<(Trace, Summary), PilError> {
+    let mut engine = Engine::<f32>::new(s)?;
     let mut trace = Trace::new(s.ts_s(), DECIMATE, engine.ticks_total());
-    engine.run(|e| trace.record(e)).map_err(|e| e.to_string())?;
+    engine.run(|e| trace.record(e))?;
     let summary = summarise(s, &trace, "f32");
     Ok((trace, summary))
 }
@@ -225,7 +258,7 @@ mod tests {
     use protocol::HostBench;
 
     #[test]
-    fn paper_scenarios_map_to_a_built_in_parameter_set() {
+    fn paper_scenarios_map_to_a_built_in_parameter_set_and_others_travel_as_words() {
         for (name, set) in [
             ("sim-conv-ff-step", ParamSet::TableI),
             ("sim-imc-ff1500", ParamSet::TableI),
@@ -235,7 +268,21 @@ mod tests {
             let c = config_of(&s).unwrap();
             assert_eq!(c.set, set, "{name}");
             assert_eq!(c.va, s.converter.va, "{name}");
+            assert_eq!(configure_requests(&s), [Request::Configure(c)]);
         }
+        let user = load("pil/cost-user", &[]).unwrap();
+        assert_eq!(config_of(&user), None);
+        let requests = configure_requests(&user);
+        assert!(matches!(requests.last(), Some(Request::ConfigureLoaded)));
+        let mut m = Machine::new(HostBench);
+        for r in &requests {
+            assert_eq!(m.handle(r)[1], 0, "{r:?}");
+        }
+        let built = gfm_firmware::Controller::new(&Params::<f32>::from_f64(&user.converter));
+        assert_eq!(
+            m.controller().map(|c| *c.design()),
+            Some(*built.unwrap().design())
+        );
     }
 
     #[test]

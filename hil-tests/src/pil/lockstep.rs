@@ -19,7 +19,7 @@
 //! returns, and its next read or write fails instead of hanging.
 
 use super::protocol::{self, Record, Request, RECORD_BYTES};
-use super::{scratch_dir, Pil, SESSION_TIMEOUT};
+use super::{scratch_dir, session_file, Pil, PilError, SESSION_TIMEOUT};
 use std::fs::{File, OpenOptions};
 use std::io::{Read, Write};
 use std::os::unix::fs::OpenOptionsExt;
@@ -39,7 +39,7 @@ use std::time::{Duration, Instant};
 /// let info = s.exchange(&[Request::Info])?;
 /// s.exchange(&[Request::End])?;
 /// s.finish()?;
-/// # Ok::<(), String>(())
+/// # Ok::<(), hil_tests::PilError>(())
 /// ```
 pub struct LockStep {
     to_image: Option<File>,
@@ -57,19 +57,22 @@ impl Pil {
     /// Starts QEMU on the image with the lock-step channel in a fresh
     /// session directory (kept, with `sent.bin` and `qemu.log`, when
     /// `PIL_KEEP` is set).
-    pub fn lock_step(&self) -> Result<LockStep, String> {
+    pub fn lock_step(&self) -> Result<LockStep, PilError> {
         let dir = scratch_dir()?;
         for name in [protocol::INPUT_FILE, protocol::OUTPUT_FILE] {
-            let name = name.to_str().map_err(|e| e.to_string())?;
+            let path = session_file(&dir, name);
             let out = Command::new("mkfifo")
-                .arg(dir.join(name))
+                .arg(&path)
                 .output()
-                .map_err(|e| format!("cannot run mkfifo: {e}"))?;
+                .map_err(|e| PilError::Spawn {
+                    program: "mkfifo".into(),
+                    reason: e.to_string(),
+                })?;
             if !out.status.success() {
-                return Err(format!(
-                    "mkfifo {name}: {}",
-                    String::from_utf8_lossy(&out.stderr)
-                ));
+                return Err(PilError::Io {
+                    path,
+                    reason: format!("mkfifo: {}", String::from_utf8_lossy(&out.stderr)),
+                });
             }
         }
         let child = self.spawn_qemu(&dir, &dir.join("qemu.log"))?;
@@ -91,26 +94,24 @@ impl Pil {
         };
         // The image's order: its input first.
         let to_image = open_pipe(&s.dir, protocol::INPUT_FILE, true);
-        s.to_image = Some(to_image.map_err(|e| s.failure(&e))?);
+        s.to_image = Some(to_image.map_err(|e| s.failure(None, format!("opening: {e}")))?);
         let from_image = open_pipe(&s.dir, protocol::OUTPUT_FILE, false);
-        s.from_image = Some(from_image.map_err(|e| s.failure(&e))?);
+        s.from_image = Some(from_image.map_err(|e| s.failure(None, format!("opening: {e}")))?);
         Ok(s)
     }
 }
 
 /// Opens one end of a pipe of `dir` (blocking until the other end is open).
-fn open_pipe(dir: &Path, name: &std::ffi::CStr, write: bool) -> Result<File, String> {
-    let path = dir.join(name.to_str().unwrap_or_default());
+fn open_pipe(dir: &Path, name: &std::ffi::CStr, write: bool) -> std::io::Result<File> {
     OpenOptions::new()
         .read(!write)
         .write(write)
-        .open(&path)
-        .map_err(|e| format!("opening {}: {e}", path.display()))
+        .open(session_file(dir, name))
 }
 
 impl LockStep {
     /// Sends `requests` in one write and reads their replies, one each.
-    pub fn exchange(&mut self, requests: &[Request]) -> Result<Vec<Record>, String> {
+    pub fn exchange(&mut self, requests: &[Request]) -> Result<Vec<Record>, PilError> {
         let bytes: Vec<u8> = requests
             .iter()
             .flat_map(|r| protocol::record_to_bytes(&r.encode()))
@@ -119,19 +120,14 @@ impl LockStep {
             sent.extend_from_slice(&bytes);
         }
         let (Some(to), Some(from)) = (&mut self.to_image, &mut self.from_image) else {
-            return Err("the session is closed".into());
+            return Err(PilError::Closed);
         };
         let mut replies = vec![0u8; bytes.len()];
         let io = to
             .write_all(&bytes)
             .and_then(|()| from.read_exact(&mut replies));
         if let Err(e) = io {
-            let what = format!(
-                "lock step broke after {} requests (at {:?}): {e}",
-                self.requests,
-                requests.first()
-            );
-            return Err(self.failure(&what));
+            return Err(self.failure(requests.first().copied(), e.to_string()));
         }
         self.requests += requests.len();
         Ok(replies
@@ -146,13 +142,13 @@ impl LockStep {
 
     /// Closes the pipes and waits for QEMU (which exits by itself after the
     /// `END` request); an error if it did not exit with status 0.
-    pub fn finish(mut self) -> Result<(), String> {
+    pub fn finish(mut self) -> Result<(), PilError> {
         self.to_image = None;
         self.from_image = None;
         let status = self.wait();
         match status {
             Some(s) if s.success() => Ok(()),
-            other => Err(self.failure(&format!("QEMU ended with {other:?}"))),
+            other => Err(self.failure(None, format!("QEMU ended with {other:?}"))),
         }
     }
 
@@ -171,8 +167,9 @@ impl LockStep {
         }
     }
 
-    /// `what`, with how QEMU ended and its output (QEMU is stopped first).
-    fn failure(&mut self, what: &str) -> String {
+    /// The lock step broke (at request `at`, for `reason`): the error, with
+    /// how QEMU ended and its output (QEMU is stopped first).
+    fn failure(&mut self, at: Option<Request>, reason: String) -> PilError {
         let ended = match self.child.lock() {
             Ok(mut c) => match c.try_wait() {
                 Ok(Some(status)) => format!("QEMU had ended ({status})"),
@@ -185,7 +182,12 @@ impl LockStep {
             Err(_) => "QEMU's state is unknown".to_string(),
         };
         let log = std::fs::read_to_string(self.dir.join("qemu.log")).unwrap_or_default();
-        format!("{what}; {ended}; its output:\n{log}")
+        PilError::LockStep {
+            requests: self.requests,
+            at,
+            reason,
+            qemu: format!("{ended}; its output:\n{log}"),
+        }
     }
 }
 
@@ -247,7 +249,7 @@ fn watch(child: &Mutex<Child>, stop: &AtomicBool, dir: &Path) {
                     .read(!write)
                     .write(write)
                     .custom_flags(libc::O_NONBLOCK)
-                    .open(dir.join(name.to_str().unwrap_or_default()));
+                    .open(session_file(dir, name));
             }
         }
         std::thread::sleep(Duration::from_millis(10));

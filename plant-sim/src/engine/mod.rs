@@ -63,7 +63,7 @@ pub mod summary;
 pub mod trace;
 
 use crate::plant::{Plant, PlantError, PlantMeasurements};
-use crate::scenario::{ticks_until, Action, Scenario};
+use crate::scenario::{ticks_until, Action, Channel, Scenario};
 use gfm_firmware::{
     clarke, inv_clarke, park, Complex, Controller, Fault, Feedforward, Measurements, Output,
     ParamError, Params, Real, Status,
@@ -247,6 +247,8 @@ pub enum Command<T> {
     Feedforward(Feedforward<T>),
     /// `Controller::enable`.
     Enable,
+    /// `Controller::reset`.
+    Reset,
 }
 
 /// The closed loop of one scenario, generic over the controller's scalar.
@@ -279,6 +281,8 @@ pub struct Engine<T: Real> {
     frame_theta_rad: f64,
     frame_omega_rad_s: f64,
     slips: PoleSlips,
+    /// The channel the coming sample reads as NaN ([`Action::SensorNan`]).
+    sensor_nan: Option<Channel>,
 }
 
 /// Counts pole slips as a running accumulator (nothing kept per period):
@@ -408,6 +412,7 @@ impl<T: Real> Engine<T> {
             frame_theta_rad: e0.arg(),
             frame_omega_rad_s: omega,
             slips,
+            sensor_nan: None,
         })
     }
 
@@ -455,11 +460,14 @@ impl<T: Real> Engine<T> {
         let theta_source = self.plant.source_angle_rad();
         let mut m = self.plant.measure();
         sense(&mut m);
-        let sampled = Measurements {
+        let mut sampled = Measurements {
             i_abc_a: m.i_abc_a.map(T::lit),
             v_abc_v: m.v_abc_v.map(T::lit),
             v_dc_v: self.v_dc,
         };
+        if let Some(channel) = self.sensor_nan.take() {
+            *channel.of(&mut sampled) = T::lit(f64::NAN);
+        }
         let host = self.controller.tick(&sampled);
         let out = external(&self.commands, &sampled, &host);
         self.commands.clear();
@@ -705,7 +713,30 @@ impl<T: Real> Engine<T> {
             } => p
                 .set_grid_impedance(l_g_h, r_g_ohm, c_g_f)
                 .map_err(Either::Plant)?,
+            Action::DcLinkVoltage { v_dc_v } => {
+                self.v_dc_v = v_dc_v;
+                self.v_dc = T::lit(v_dc_v);
+            }
+            Action::SensorNan { channel } => self.sensor_nan = Some(channel),
+            Action::ResetEnable => self.reset_enable().map_err(Either::Controller)?,
         }
+        Ok(())
+    }
+
+    /// [`Action::ResetEnable`]: `reset`, the references in force again,
+    /// `set_angle` to the PCC voltage's angle at this sample, `enable`.
+    fn reset_enable(&mut self) -> Result<(), ParamError> {
+        self.commands.push(Command::Reset);
+        self.controller.reset();
+        let (p_r_pu, q_r_pu) = (T::lit(self.refs_pq_pu.0), T::lit(self.refs_pq_pu.1));
+        self.commands
+            .push(Command::PowerReferences { p_r_pu, q_r_pu });
+        self.controller.set_power_references(p_r_pu, q_r_pu)?;
+        let theta_rad = T::lit(clarke(&self.plant.true_state().v_abc_v).arg());
+        self.commands.push(Command::SetAngle(theta_rad));
+        self.controller.set_angle(theta_rad);
+        self.commands.push(Command::Enable);
+        self.controller.enable();
         Ok(())
     }
 

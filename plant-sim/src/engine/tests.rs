@@ -219,6 +219,7 @@ fn a_controller_given_the_commands_ticks_as_the_engines_own() {
                         twin.set_feedforward(ff).unwrap()
                     }
                     Command::Enable => twin.enable(),
+                    Command::Reset => twin.reset(),
                 }
             }
             let out = twin.tick(m);
@@ -339,4 +340,63 @@ fn a_segment_longer_than_the_window_is_analysed_over_its_first_periods() {
         "fit to {fit_end} s, window {window_s} s: {last:?}"
     );
     assert_eq!(last.stable, Some(true), "{last:?}");
+}
+
+#[test]
+fn dc_link_steps_nan_samples_and_reset_enable_reach_the_controller() {
+    let path = scenario_path("sim-imc-ff50");
+    let text = std::fs::read_to_string(&path).unwrap()
+        + "\n[[events]]\nt_s = 1.0\nv_dc_pu = 1.6\n\
+           \n[[events]]\nt_s = 1.2\nsensor_nan = \"i_b\"\n\
+           \n[[events]]\nt_s = 1.4\nreset_enable = true\n";
+    let s = Scenario::parse(&text, &path).unwrap();
+    let ts = s.ts_s();
+    let (k_dc, k_nan, k_reset) = (
+        ticks_until(1.0, ts),
+        ticks_until(1.2, ts),
+        ticks_until(1.4, ts),
+    );
+    let v_dc_step = 1.6 * s.design.bases.v_peak_v;
+    let mut e = Engine::<f32>::new(&s).unwrap();
+    while e.ticks_done() < k_reset + 10 {
+        let k = e.ticks_done();
+        let mut seen = None;
+        e.step_with(|commands, m, host| {
+            seen = Some((commands.to_vec(), *m));
+            *host
+        })
+        .unwrap();
+        let (commands, m) = seen.unwrap();
+        let want_v_dc = if k < k_dc { s.v_dc_v } else { v_dc_step };
+        assert_eq!(m.v_dc_v, want_v_dc as f32, "tick {k}");
+        assert_eq!(m.i_abc_a[1].is_nan(), k == k_nan, "tick {k}");
+        assert!(e.sample().i_abc_a.iter().all(|i| i.is_finite()), "tick {k}");
+        let status = e.status();
+        if k == k_nan {
+            assert_eq!(
+                status,
+                StatusCode::Fault(gfm_firmware::Fault::NonFiniteMeasurement)
+            );
+        }
+        if (k_nan..k_reset).contains(&k) {
+            assert!(!status.is_active(), "tick {k}: {status:?}");
+        }
+        if k == k_reset {
+            assert!(
+                matches!(
+                    commands[..],
+                    [
+                        Command::Reset,
+                        Command::PowerReferences { .. },
+                        Command::SetAngle(_),
+                        Command::Enable
+                    ]
+                ),
+                "{commands:?}"
+            );
+        }
+        if k >= k_reset {
+            assert!(status.is_active(), "tick {k}: {status:?}");
+        }
+    }
 }

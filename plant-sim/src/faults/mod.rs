@@ -428,6 +428,7 @@ fn run_inner(case: &Case, progress: &(dyn Fn(u64) + Sync)) -> Result<CaseReport,
                         let _ = ctrl.set_feedforward(ff);
                     }
                     Command::Enable => ctrl.enable(),
+                    Command::Reset => ctrl.reset(),
                 }
             }
             let seen = inj.apply(m, faulted.map(|f| f.1));

@@ -4,7 +4,7 @@
 use super::spec::{EventSpec, ImpedanceSpec};
 use super::{check_references, plausible, resolve_impedance, ScenarioError};
 use crate::plant::{FilterParams, GridParams, Network, Topology};
-use gfm_firmware::{Design, Feedforward, Params};
+use gfm_firmware::{Design, Feedforward, Measurements, Params};
 use std::fmt;
 use std::path::Path;
 
@@ -60,6 +60,88 @@ pub enum Action {
         /// `C_g` \[F\], 0 = none.
         c_g_f: f64,
     },
+    /// Dc-link voltage step \[V\]: the ideal source the converter switches
+    /// from, and what the controller measures (a dip, a surge, or leaving
+    /// the controller's window, which it trips on).
+    DcLinkVoltage {
+        /// New dc-link voltage \[V\].
+        v_dc_v: f64,
+    },
+    /// The controller's next sample of `channel` reads NaN: a sensor or ADC
+    /// glitch of one period (the plant and the trace keep the true value).
+    SensorNan {
+        /// The corrupted channel.
+        channel: Channel,
+    },
+    /// `Controller::reset`, then the power references in force again,
+    /// `set_angle` to the angle of the PCC voltage at this sample (what a
+    /// PLL would hand over) and `enable`: an operator's restart after a
+    /// latched fault.
+    ResetEnable,
+}
+
+/// One sampled channel of the controller's `Measurements`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Channel {
+    /// Converter current, phase a.
+    CurrentA,
+    /// Converter current, phase b.
+    CurrentB,
+    /// Converter current, phase c.
+    CurrentC,
+    /// PCC voltage, phase a.
+    VoltageA,
+    /// PCC voltage, phase b.
+    VoltageB,
+    /// PCC voltage, phase c.
+    VoltageC,
+    /// Dc-link voltage.
+    DcLink,
+}
+
+impl Channel {
+    /// Every channel, in the order of [`Channel::name`]'s names.
+    pub const ALL: [Channel; 7] = [
+        Channel::CurrentA,
+        Channel::CurrentB,
+        Channel::CurrentC,
+        Channel::VoltageA,
+        Channel::VoltageB,
+        Channel::VoltageC,
+        Channel::DcLink,
+    ];
+
+    /// The name in scenario files: `i_a`, `i_b`, `i_c`, `v_a`, `v_b`,
+    /// `v_c`, `v_dc`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Channel::CurrentA => "i_a",
+            Channel::CurrentB => "i_b",
+            Channel::CurrentC => "i_c",
+            Channel::VoltageA => "v_a",
+            Channel::VoltageB => "v_b",
+            Channel::VoltageC => "v_c",
+            Channel::DcLink => "v_dc",
+        }
+    }
+
+    /// The channel of a name (see [`Channel::name`]).
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|c| c.name() == name)
+    }
+
+    /// This channel's value in `m`.
+    pub fn of<T>(self, m: &mut Measurements<T>) -> &mut T {
+        match self {
+            Channel::CurrentA => &mut m.i_abc_a[0],
+            Channel::CurrentB => &mut m.i_abc_a[1],
+            Channel::CurrentC => &mut m.i_abc_a[2],
+            Channel::VoltageA => &mut m.v_abc_v[0],
+            Channel::VoltageB => &mut m.v_abc_v[1],
+            Channel::VoltageC => &mut m.v_abc_v[2],
+            Channel::DcLink => &mut m.v_dc_v,
+        }
+    }
 }
 
 impl fmt::Display for Action {
@@ -116,6 +198,9 @@ impl fmt::Display for Action {
                     "Z_g: L_g = {l_g_h} H, R_g = {r_g_ohm} ohm, C_g = {c_g_f} F"
                 )
             }
+            Action::DcLinkVoltage { v_dc_v } => write!(f, "V_dc = {v_dc_v} V"),
+            Action::SensorNan { channel } => write!(f, "NaN sample of {}", channel.name()),
+            Action::ResetEnable => write!(f, "reset + enable"),
         }
     }
 }
@@ -326,6 +411,36 @@ pub(super) fn resolve_event(
             c_g_f: c,
         });
     }
+    let v_dc = match (ev.v_dc_pu, ev.v_dc_v) {
+        (Some(_), Some(_)) => {
+            return Err(err("v_dc_v", "give `v_dc_pu` or `v_dc_v`, not both".into()))
+        }
+        (Some(pu), None) => Some(("v_dc_pu", pu * cx.design.bases.v_peak_v)),
+        (None, Some(v)) => Some(("v_dc_v", v)),
+        (None, None) => None,
+    };
+    if let Some((name, v_dc_v)) = v_dc {
+        if !(v_dc_v.is_finite() && v_dc_v > 0.0) {
+            return Err(err(
+                name,
+                format!("gives {v_dc_v} V: must be positive and finite"),
+            ));
+        }
+        actions.push(Action::DcLinkVoltage { v_dc_v });
+    }
+    if let Some(name) = &ev.sensor_nan {
+        let channel = Channel::from_name(name).ok_or_else(|| {
+            let names: Vec<&str> = Channel::ALL.iter().map(|c| c.name()).collect();
+            err(
+                "sensor_nan",
+                format!("`{name}` is no channel: one of {}", names.join(", ")),
+            )
+        })?;
+        actions.push(Action::SensorNan { channel });
+    }
+    if ev.reset_enable {
+        actions.push(Action::ResetEnable);
+    }
     let v_now = v.map_or(cx.grid.v_ll_rms_v, |(_, v)| v);
     plausible::grid_magnitudes(z_g.0, z_g.1, z_g.2, v_now, *f_grid, cx.design).map_err(|e| {
         let field = match e.field() {
@@ -344,7 +459,8 @@ pub(super) fn resolve_event(
             "t_s",
             "the event does nothing: give at least one of f_ff_hz, p_r_pu, q_r_pu, v_grid_pu, \
              v_grid_ll_rms_v, v_grid_abc_pu, phase_jump_deg, f_grid_hz, rocof_hz_s + ramp_duration_s, \
-             l_g_h/scr, r_g_ohm/r_over_x, c_g_f/c_g_pu"
+             l_g_h/scr, r_g_ohm/r_over_x, c_g_f/c_g_pu, v_dc_pu/v_dc_v, sensor_nan, \
+             reset_enable = true"
                 .into(),
         ));
     }

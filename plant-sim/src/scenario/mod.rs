@@ -42,7 +42,7 @@ mod spec;
 
 pub use converter::load_converter;
 pub use error::{ScenarioError, ScenarioErrorKind};
-pub use events::{Action, Event};
+pub use events::{Action, Channel, Event};
 pub use overrides::{Override, OverrideError};
 
 use crate::plant::{FilterParams, GridParams, SensorModel, Topology};

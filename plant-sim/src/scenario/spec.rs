@@ -295,6 +295,11 @@ pub struct EventSpec {
     pub r_over_x: Option<f64>,
     pub c_g_f: Option<f64>,
     pub c_g_pu: Option<f64>,
+    pub v_dc_v: Option<f64>,
+    pub v_dc_pu: Option<f64>,
+    pub sensor_nan: Option<String>,
+    #[serde(default)]
+    pub reset_enable: bool,
 }
 
 impl EventSpec {

@@ -483,6 +483,19 @@ fn other_impossible_values_are_refused_with_their_field() {
             "converter.v_dc_v",
         ),
         ("va = \"conventional\" }", "va = \"proposed\" }", "va"),
+        ("f_ff_hz = 1500", "v_dc_pu = 0", "events[0].v_dc_pu"),
+        ("f_ff_hz = 1500", "v_dc_v = inf", "events[0].v_dc_v"),
+        (
+            "f_ff_hz = 1500",
+            "v_dc_pu = 2.0\nv_dc_v = 600e3",
+            "events[0].v_dc_v",
+        ),
+        (
+            "f_ff_hz = 1500",
+            "sensor_nan = \"i_d\"",
+            "events[0].sensor_nan",
+        ),
+        ("f_ff_hz = 1500", "reset_enable = false", "events[0].t_s"),
     ];
     for (i, (from, to, field)) in cases.iter().enumerate() {
         let text = GOOD.replace(from, to);
@@ -634,5 +647,34 @@ fn every_field_of_the_schema_is_read_from_the_converter_file() {
         let e = load_converter(&path).unwrap_err();
         assert_eq!(e.field.as_deref(), Some(*name), "{e}");
         assert!(e.reason.starts_with("missing"), "{e}");
+    }
+}
+
+#[test]
+fn dc_link_sensor_and_restart_events_resolve_to_their_actions() {
+    let text = GOOD.replace(
+        "f_ff_hz = 1500",
+        "v_dc_pu = 1.6\nsensor_nan = \"i_b\"\nreset_enable = true",
+    ) + "\n[[events]]\nt_s = 5.0\nv_dc_v = 700e3\n";
+    let s = load("dc-link-events", &text).unwrap();
+    let v_peak = s.design.bases.v_peak_v;
+    assert_eq!(
+        s.events[0].actions,
+        vec![
+            Action::DcLinkVoltage {
+                v_dc_v: 1.6 * v_peak
+            },
+            Action::SensorNan {
+                channel: Channel::CurrentB
+            },
+            Action::ResetEnable,
+        ]
+    );
+    assert_eq!(
+        s.events[1].actions,
+        vec![Action::DcLinkVoltage { v_dc_v: 700e3 }]
+    );
+    for c in Channel::ALL {
+        assert_eq!(Channel::from_name(c.name()), Some(c));
     }
 }
