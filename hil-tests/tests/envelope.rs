@@ -23,7 +23,7 @@
 use hil_tests::check::{assert_all_passed, RowResult};
 use hil_tests::events::{run_envelope_row, ENVELOPE_CRITERIA};
 use hil_tests::workspace;
-use plant_sim::envelope::{Case, Envelope};
+use plant_sim::envelope::{Envelope, EnvelopeCase};
 
 /// One row of the default subset: design, grid, `(P_r, Q_r)`, event, by
 /// their names in the envelope file.
@@ -78,14 +78,14 @@ fn envelope() -> Envelope {
     Envelope::load(&path).unwrap_or_else(|e| panic!("{e}"))
 }
 
-fn find(env: &Envelope, r: &Row) -> Case {
+fn find(env: &Envelope, r: &Row) -> EnvelopeCase {
     let pos = |names: Vec<&str>, name: &str| {
         names
             .iter()
             .position(|n| *n == name)
             .unwrap_or_else(|| panic!("no {name:?} in the envelope (known: {names:?})"))
     };
-    let c = Case {
+    let c = EnvelopeCase {
         design: pos(env.designs.iter().map(String::as_str).collect(), r.design),
         grid: pos(env.grids.iter().map(|g| g.name.as_str()).collect(), r.grid),
         op: env
@@ -107,7 +107,7 @@ fn find(env: &Envelope, r: &Row) -> Case {
 }
 
 /// Runs `cases`; prints the report and the skipped operating points.
-fn run(env: &Envelope, cases: &[Case]) -> Vec<RowResult> {
+fn run(env: &Envelope, cases: &[EnvelopeCase]) -> Vec<RowResult> {
     let mut rows = Vec::new();
     let mut skipped = Vec::new();
     for c in cases {
@@ -137,7 +137,7 @@ fn run(env: &Envelope, cases: &[Case]) -> Vec<RowResult> {
 #[test]
 fn envelope_subset_is_ridden_through() {
     let env = envelope();
-    let cases: Vec<Case> = SUBSET.iter().map(|r| find(&env, r)).collect();
+    let cases: Vec<EnvelopeCase> = SUBSET.iter().map(|r| find(&env, r)).collect();
     let rows = run(&env, &cases);
     assert_eq!(rows.len(), cases.len(), "a subset row was skipped");
     assert_all_passed("ride-through envelope (default subset)", &rows);

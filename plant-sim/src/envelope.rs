@@ -3,7 +3,7 @@
 //! and the event set) and one base scenario per grid, and each case's
 //! outcome from one closed-loop run (`docs/ride-through.md`).
 //!
-//! A [`Case`] becomes a [`Scenario`] by laying its design, operating point,
+//! An [`EnvelopeCase`] becomes a [`Scenario`] by laying its design, operating point,
 //! run length and events over the grid's base scenario, through
 //! [`Scenario::parse`], so every value is checked as in a scenario file.
 //!
@@ -119,7 +119,7 @@ pub struct Envelope {
 
 /// One case: indices into the envelope's axes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub struct Case {
+pub struct EnvelopeCase {
     /// Into [`Envelope::designs`].
     pub design: usize,
     /// Into [`Envelope::grids`].
@@ -199,13 +199,13 @@ impl Envelope {
     }
 
     /// Every case, design-major, then grid, operating point, event.
-    pub fn cases(&self) -> Vec<Case> {
+    pub fn cases(&self) -> Vec<EnvelopeCase> {
         let mut out = Vec::new();
         for design in 0..self.designs.len() {
             for grid in 0..self.grids.len() {
                 for op in 0..self.operating_points.len() {
                     for event in 0..self.events.len() {
-                        let c = Case {
+                        let c = EnvelopeCase {
                             design,
                             grid,
                             op,
@@ -221,13 +221,13 @@ impl Envelope {
         out
     }
 
-    fn applies(&self, c: &Case) -> bool {
+    fn applies(&self, c: &EnvelopeCase) -> bool {
         let e = &self.events[c.event];
         e.grids.is_empty() || e.grids.contains(&self.grids[c.grid].name)
     }
 
     /// The case's name: `imc/scr18-cg/P0.9-Q0/jump+20`.
-    pub fn case_name(&self, c: &Case) -> String {
+    pub fn case_name(&self, c: &EnvelopeCase) -> String {
         let (p, q) = self.operating_points[c.op];
         format!(
             "{}/{}/P{p}-Q{q}/{}",
@@ -236,7 +236,7 @@ impl Envelope {
     }
 
     /// The case as a validated scenario.
-    pub fn scenario(&self, c: &Case) -> Result<Scenario, ScenarioError> {
+    pub fn scenario(&self, c: &EnvelopeCase) -> Result<Scenario, ScenarioError> {
         let dir = self.file.parent().unwrap_or(Path::new(""));
         let base = dir.join(&self.grids[c.grid].scenario);
         let text = std::fs::read_to_string(&base).map_err(|e| ScenarioError::io(&base, &e))?;
@@ -305,7 +305,7 @@ impl Envelope {
     }
 
     /// When the case's event is over \[s\].
-    pub fn event_end_s(&self, c: &Case) -> f64 {
+    pub fn event_end_s(&self, c: &EnvelopeCase) -> f64 {
         self.t_event_s + self.events[c.event].duration_s
     }
 }
@@ -472,7 +472,11 @@ pub fn unbalanced_start_s(scenario: &Scenario) -> Option<f64> {
 
 /// Runs case `c` of `env` (the firmware in `f32`, as on the MCU) and judges
 /// it by `criteria`.
-pub fn run_case(env: &Envelope, c: &Case, criteria: &Criteria) -> Result<CaseResult, CaseError> {
+pub fn run_case(
+    env: &Envelope,
+    c: &EnvelopeCase,
+    criteria: &Criteria,
+) -> Result<CaseResult, CaseError> {
     let started = Instant::now();
     let sc = env.scenario(c).map_err(CaseError::Scenario)?;
     let mut engine = Engine::<f32>::new(&sc).map_err(CaseError::Engine)?;

@@ -83,14 +83,6 @@ pub struct Trace {
 }
 
 impl Trace {
-    /// The memory a trace of `ticks` periods keeping every `decimate`-th
-    /// sample holds \[B\].
-    pub fn bytes_for(ticks: u64, decimate: u64) -> u128 {
-        let per_period = 6 * std::mem::size_of::<f64>() + std::mem::size_of::<bool>();
-        let samples = u128::from(ticks / decimate.max(1) + 1);
-        u128::from(ticks) * per_period as u128 + samples * std::mem::size_of::<Sample>() as u128
-    }
-
     /// An empty trace for periods of `ts_s`, keeping every `decimate`-th
     /// sample (0 is taken as 1), with room for `ticks` periods reserved up
     /// to [`PREALLOCATE_TICKS`] (beyond, it grows as it fills, so a run

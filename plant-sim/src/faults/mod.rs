@@ -251,7 +251,7 @@ impl Injector {
 
 /// One scenario of the campaign.
 #[derive(Clone, Debug)]
-pub struct Case {
+pub struct FaultCase {
     /// Name (`table-i-imc`, ...).
     pub name: String,
     /// The scenario (its duration is ignored: the case runs `ticks`).
@@ -351,7 +351,10 @@ enum Phase {
 
 /// Runs one case; `progress(n)` is called with ticks done since the last
 /// call (every few thousand ticks). Panics are caught.
-pub fn run_case(case: &Case, progress: &(dyn Fn(u64) + Sync)) -> Result<CaseReport, EngineError> {
+pub fn run_case(
+    case: &FaultCase,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<CaseReport, EngineError> {
     match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run_inner(case, progress))) {
         Ok(r) => r,
         Err(_) => Ok(CaseReport {
@@ -364,7 +367,7 @@ pub fn run_case(case: &Case, progress: &(dyn Fn(u64) + Sync)) -> Result<CaseRepo
     }
 }
 
-fn run_inner(case: &Case, progress: &(dyn Fn(u64) + Sync)) -> Result<CaseReport, EngineError> {
+fn run_inner(case: &FaultCase, progress: &(dyn Fn(u64) + Sync)) -> Result<CaseReport, EngineError> {
     let sc = &case.scenario;
     let ts = sc.ts_s();
     let t = |s: f64| ((s / ts).round() as u64).max(1);
@@ -545,7 +548,7 @@ pub fn cases(
     ticks: u64,
     seed: u64,
     splits: u64,
-) -> Result<Vec<Case>, crate::scenario::ScenarioError> {
+) -> Result<Vec<FaultCase>, crate::scenario::ScenarioError> {
     let splits = splits.max(1);
     let each = ticks.div_ceil(SCENARIOS.len() as u64 * splits);
     let mut out = Vec::new();
@@ -554,7 +557,7 @@ pub fn cases(
             .expect("a well-formed override");
         let scenario = Scenario::load_with(scenarios.join(file), &[set])?;
         for s in 0..splits {
-            out.push(Case {
+            out.push(FaultCase {
                 name: (*name).to_owned(),
                 scenario: scenario.clone(),
                 ticks: each,
@@ -592,7 +595,7 @@ pub struct KindSummary {
 
 /// The campaign's totals.
 #[derive(Clone, Debug, Default, Serialize)]
-pub struct Summary {
+pub struct CampaignSummary {
     /// Ticks run.
     pub ticks: u64,
     /// Cases that panicked.
@@ -616,8 +619,8 @@ fn median_max<T: Copy + PartialOrd>(mut v: Vec<T>) -> Option<(T, T, T)> {
 }
 
 /// Sums case reports.
-pub fn summarise(reports: &[CaseReport]) -> Summary {
-    let mut s = Summary::default();
+pub fn summarise(reports: &[CaseReport]) -> CampaignSummary {
+    let mut s = CampaignSummary::default();
     let mut lat: BTreeMap<&str, Vec<u64>> = BTreeMap::new();
     let mut rec: BTreeMap<(&str, bool), Vec<f64>> = BTreeMap::new();
     for r in reports {

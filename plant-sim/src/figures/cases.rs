@@ -2,7 +2,7 @@
 //! (converter, grid, operating point, delay), optionally varied by a
 //! [`LoopSetup`] (another `f_ff`, no PCC capacitor), and the models
 //! evaluated on it — the analytic `Y_inner`, `Y_outer` and `Y_v`, and the
-//! "simulation dots" ([`Case::simulation`]).
+//! "simulation dots" ([`FigureCase::simulation`]).
 //!
 //! No number that describes a scenario is written here: converter, grid,
 //! `P_r`, `Q_r` and `tau_d` all come from the scenario files. What is here
@@ -94,7 +94,7 @@ pub fn va_name(va: VaDesign) -> &'static str {
 /// and the result (`closed`: events removed, ideal sensors, the variation
 /// applied — what the linearisation and the analytic models both see).
 #[derive(Clone, Debug)]
-pub struct Case {
+pub struct FigureCase {
     /// The scenario as loaded.
     pub scenario: Scenario,
     /// The variation.
@@ -113,7 +113,7 @@ pub fn without_capacitor() -> LoopSetup {
     }
 }
 
-impl Case {
+impl FigureCase {
     /// `params/scenarios/NAME.toml` with `setup`.
     pub fn load(inputs: &Inputs, name: &str, setup: LoopSetup) -> Result<Self, FigureError> {
         let scenario = load_scenario(inputs, name)?;
@@ -448,11 +448,11 @@ mod tests {
     #[test]
     fn table_i_grid_anti_resonance_shows_at_110_and_210_hz_in_dq() {
         // The paper: f_gres ~ 160 Hz, i.e. 110 Hz and 210 Hz in the dq frame.
-        let case = Case::load(&inputs(), "sim-conv-ff1500", LoopSetup::default()).unwrap();
+        let case = FigureCase::load(&inputs(), "sim-conv-ff1500", LoopSetup::default()).unwrap();
         let (f, [lo, hi]) = anti_resonance_hz(&case.grid()).unwrap();
         assert!((f - 160.2).abs() < 0.1, "{f}");
         assert!((lo - 110.2).abs() < 0.1 && (hi - 210.2).abs() < 0.1);
-        let no_cap = Case::load(&inputs(), "sim-conv-ff1500", without_capacitor()).unwrap();
+        let no_cap = FigureCase::load(&inputs(), "sim-conv-ff1500", without_capacitor()).unwrap();
         assert!(anti_resonance_hz(&no_cap.grid()).is_none());
         assert!(anti_resonance_hz(&no_cap.scenario.grid).is_some());
     }
@@ -463,8 +463,9 @@ mod tests {
             feedforward: Some(Feedforward::Unfiltered),
             ..without_capacitor()
         };
-        let c = Case::with_converter(&inputs(), "lab-conv-ff-step", "table-ii-1kw.toml", setup)
-            .unwrap();
+        let c =
+            FigureCase::with_converter(&inputs(), "lab-conv-ff-step", "table-ii-1kw.toml", setup)
+                .unwrap();
         assert_eq!(c.va(), VaDesign::Conventional);
         assert_eq!(c.feedforward(), Feedforward::Unfiltered);
         assert!(
@@ -477,7 +478,7 @@ mod tests {
     #[test]
     fn the_simulation_dots_are_measured_on_a_stable_loop_and_linearised_on_an_unstable_one() {
         let f = [150.0, 400.0];
-        let stable = Case::load(&inputs(), "sim-imc-ff1500", LoopSetup::default()).unwrap();
+        let stable = FigureCase::load(&inputs(), "sim-imc-ff1500", LoopSetup::default()).unwrap();
         let (rows, source) = stable.simulation(&f).unwrap();
         assert_eq!(source, DotSource::Measured);
         let lin = stable.linearised(&f).unwrap();
@@ -487,7 +488,8 @@ mod tests {
                 "injection vs linearisation"
             );
         }
-        let unstable = Case::load(&inputs(), "sim-conv-ff1500", LoopSetup::default()).unwrap();
+        let unstable =
+            FigureCase::load(&inputs(), "sim-conv-ff1500", LoopSetup::default()).unwrap();
         assert_eq!(unstable.simulation(&f).unwrap().1, DotSource::Linearised);
     }
 

@@ -212,7 +212,7 @@ pub enum Curve {
         /// Delay \[s\].
         tau_d_s: f64,
     },
-    /// The simulation dots ([`cases::Case::simulation`]).
+    /// The simulation dots ([`cases::FigureCase::simulation`]).
     Simulation {
         /// Delay of the sampled loop \[s\].
         tau_d_s: f64,

@@ -3,7 +3,7 @@
 //! (eq. Lm) for the laboratory set-up (Table II at 5 kW, lab grid with
 //! `C_g`), `f_ff` 1500 and 150 Hz.
 
-use super::cases::{ff_label, fmt_hz, va_name, Case, Inputs, LINEARISED_METHOD};
+use super::cases::{ff_label, fmt_hz, va_name, FigureCase, Inputs, LINEARISED_METHOD};
 use super::{freqs, Check, Content, Figure, FigureError, NyquistCase, NyquistPlot};
 use crate::admittance::{s_of_hz, y_grid, LoopSetup, OuterLoops};
 use crate::analysis::nyquist::{
@@ -25,7 +25,7 @@ fn nyquist_case(inputs: &Inputs, scenario: &str, f_ff_hz: f64) -> Result<Nyquist
         feedforward: Some(Feedforward::LowPass { f_ff_hz }),
         ..Default::default()
     };
-    let case = Case::load(inputs, scenario, setup)?;
+    let case = FigureCase::load(inputs, scenario, setup)?;
     let d = case.design();
     let grid = case.grid();
     let op = case.operating_point()?;
@@ -150,7 +150,7 @@ fn nyquist_figure(inputs: &Inputs, va: VaDesign, id: &'static str) -> Result<Fig
             holds,
         ));
     }
-    let case0 = Case::load(inputs, "lab-conv-ff-step", LoopSetup::default())?;
+    let case0 = FigureCase::load(inputs, "lab-conv-ff-step", LoopSetup::default())?;
     let g = case0.grid();
     Ok(Figure {
         id,

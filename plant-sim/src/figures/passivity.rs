@@ -4,7 +4,7 @@
 
 use super::admittance::{ff_key, ff_sweep, FfSweep, SWEEP_F_HZ};
 use super::cases::{
-    anti_resonance_hz, ff_label, fmt_hz, min_lambda, va_name, Case, DotSource, Inputs,
+    anti_resonance_hz, ff_label, fmt_hz, min_lambda, va_name, DotSource, FigureCase, Inputs,
     SIMULATION_SHORT,
 };
 use super::{
@@ -200,7 +200,7 @@ pub fn lamda_ap12(inputs: &Inputs) -> Result<Figure, FigureError> {
         .collect();
     struct One {
         group: usize,
-        case: Case,
+        case: FigureCase,
         inner: Vec<SweepRow>,
         outer: Vec<SweepRow>,
         sim: Vec<SweepRow>,
@@ -211,7 +211,7 @@ pub fn lamda_ap12(inputs: &Inputs) -> Result<Figure, FigureError> {
     let ones = names
         .par_iter()
         .map(|&(group, name)| {
-            let case = Case::load(inputs, name, LoopSetup::default())?;
+            let case = FigureCase::load(inputs, name, LoopSetup::default())?;
             let (_, markers) =
                 anti_resonance_hz(&case.scenario.grid).ok_or_else(|| FigureError::NoCapacitor {
                     case: name.to_string(),

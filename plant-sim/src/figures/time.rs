@@ -6,7 +6,7 @@
 //! Each run is the scenario file as written, the controller in `f32` as on
 //! the MCU, analysed by `engine::summary` (from the signal alone).
 
-use super::cases::{anti_resonance_hz, fmt_hz, load_scenario, Case, Inputs};
+use super::cases::{anti_resonance_hz, fmt_hz, load_scenario, FigureCase, Inputs};
 use super::{Check, Content, DqRun, Figure, FigureError, ScopeRun};
 use crate::admittance::LoopSetup;
 use crate::engine::summary::{summarise, Segment, Summary};
@@ -128,7 +128,7 @@ pub fn destab_ap1(inputs: &Inputs) -> Result<Figure, FigureError> {
     }
     let (_, markers) = anti_resonance_hz(&scenario.grid).unwrap_or((f64::NAN, [f64::NAN; 2]));
     // The eigenvalue verdict of the loop after the step.
-    let after = Case::load(
+    let after = FigureCase::load(
         inputs,
         "sim-conv-ff-step",
         LoopSetup {
@@ -222,7 +222,7 @@ pub fn stab_ap2(inputs: &Inputs) -> Result<Figure, FigureError> {
         .map(|(k, n)| {
             let scenario = load_scenario(inputs, n)?;
             let (trace, summary) = simulate(&scenario, 20)?;
-            let eigen = Case::load(inputs, n, LoopSetup::default())?.eigen()?;
+            let eigen = FigureCase::load(inputs, n, LoopSetup::default())?.eigen()?;
             let mut view = full_figure(&scenario, &trace);
             let ff = scenario.converter.feedforward;
             view.title = format!(

@@ -455,15 +455,15 @@ pub(super) fn pick_dominant(
     (eigen_share > options.detection_ratio * fit.noise_edge).then_some(best.0)
 }
 
-/// Envelope of the component at `f_hz`: Hann-weighted averages of the
+/// ComponentEnvelope of the component at `f_hz`: Hann-weighted averages of the
 /// demodulated decimated data, combined over channels.
-pub(super) struct Envelope {
+pub(super) struct ComponentEnvelope {
     /// Decimated index of each window's centre.
     pub(super) centre: Vec<f64>,
     pub(super) value: Vec<f64>,
 }
 
-pub(super) fn envelope(prep: &Prepared, f_hz: f64, k_end: usize) -> Option<Envelope> {
+pub(super) fn envelope(prep: &Prepared, f_hz: f64, k_end: usize) -> Option<ComponentEnvelope> {
     let periods = 6.0;
     let per_period = 1.0 / (f_hz.abs() * prep.ts_dec_s);
     let mut w = (periods * per_period).round() as usize;
@@ -483,7 +483,7 @@ pub(super) fn envelope(prep: &Prepared, f_hz: f64, k_end: usize) -> Option<Envel
         .iter()
         .map(|x| (0..k_end).map(|k| x[k] * rotor(cycles, k)).collect())
         .collect();
-    let mut env = Envelope {
+    let mut env = ComponentEnvelope {
         centre: Vec::new(),
         value: Vec::new(),
     };
@@ -511,7 +511,7 @@ pub(super) fn envelope(prep: &Prepared, f_hz: f64, k_end: usize) -> Option<Envel
 /// Decimated index at which to stop the fit of an oscillation that grew and
 /// then saturated (see the module doc); `None` when the envelope does not
 /// show that pattern.
-pub(super) fn saturation_cut(env: &Envelope) -> Option<usize> {
+pub(super) fn saturation_cut(env: &ComponentEnvelope) -> Option<usize> {
     let n = env.value.len();
     let (j_max, &e_max) = env
         .value
@@ -534,7 +534,7 @@ pub(super) fn saturation_cut(env: &Envelope) -> Option<usize> {
 
 /// Growth rate from `ln(envelope)` by least squares weighted by the
 /// envelope squared.
-pub(super) fn envelope_growth(env: &Envelope, ts_dec_s: f64) -> Option<f64> {
+pub(super) fn envelope_growth(env: &ComponentEnvelope, ts_dec_s: f64) -> Option<f64> {
     let pts: Vec<(f64, f64, f64)> = env
         .centre
         .iter()

@@ -28,7 +28,7 @@ pub(super) fn table_ii_admittance(
                 feedforward: Some(ff),
                 ..without_capacitor()
             };
-            let case = Case::with_converter(inputs, scenario, "table-ii-1kw.toml", setup)?;
+            let case = FigureCase::with_converter(inputs, scenario, "table-ii-1kw.toml", setup)?;
             panel_data(case, &f, &f_dots, false)
         })
         .collect()
@@ -160,7 +160,7 @@ pub fn exp_yyg(inputs: &Inputs) -> Result<Figure, FigureError> {
         feedforward: Some(Feedforward::LowPass { f_ff_hz: 1500.0 }),
         ..Default::default()
     };
-    let case = Case::load(inputs, "lab-conv-ff-step", setup)?;
+    let case = FigureCase::load(inputs, "lab-conv-ff-step", setup)?;
     let f = freqs(EXP_F_HZ.0, EXP_F_HZ.1, inputs.size.points);
     let f_dots = freqs(EXP_DOTS_F_MIN_HZ, EXP_F_HZ.1, inputs.size.dots);
     let p = panel_data(case, &f, &f_dots, false)?;

@@ -3,8 +3,8 @@
 //! `Y_g` of the laboratory grid, Table II at 5 kW).
 
 use super::cases::{
-    ff_label, first_departure_hz, fmt_hz, max_rel_diff, rel_diff, va_name, without_capacitor, Case,
-    DotSource, Inputs, SIMULATION_SHORT,
+    ff_label, first_departure_hz, fmt_hz, max_rel_diff, rel_diff, va_name, without_capacitor,
+    DotSource, FigureCase, Inputs, SIMULATION_SHORT,
 };
 use super::{
     freqs, Bode, BodePanel, Check, Colouring, Content, Curve, Figure, FigureError, Series,
@@ -31,7 +31,7 @@ const MATCH_TOL: f64 = 0.10;
 
 /// The curves of one Table-I-style admittance panel, kept for the checks.
 pub(crate) struct PanelData {
-    pub case: Case,
+    pub case: FigureCase,
     pub target: Vec<SweepRow>,
     pub inner: Vec<SweepRow>,
     pub outer: Vec<SweepRow>,
@@ -43,7 +43,7 @@ pub(crate) struct PanelData {
 /// `Y_v`, `Y_inner` and `Y_outer` (with the case's delay and, if
 /// `with_delay_free`, without delay) on `f`, and the simulation at `f_dots`.
 pub(crate) fn panel_data(
-    case: Case,
+    case: FigureCase,
     f: &[f64],
     f_dots: &[f64],
     with_delay_free: bool,
@@ -240,7 +240,7 @@ fn table_i_admittance(
     let size = inputs.size;
     let cases = scenarios
         .iter()
-        .map(|n| Case::load(inputs, n, LoopSetup::default()))
+        .map(|n| FigureCase::load(inputs, n, LoopSetup::default()))
         .collect::<Result<Vec<_>, _>>()?;
     let f_max = cases[0].nyquist_hz();
     let f = freqs(1.0, f_max, size.points);
@@ -343,7 +343,7 @@ pub fn y_ap2(inputs: &Inputs) -> Result<super::Figure, FigureError> {
     let (data, bode) = table_i_admittance(inputs, TABLE_I_IMC)?;
     let conventional = TABLE_I_CONVENTIONAL
         .iter()
-        .map(|n| Case::load(inputs, n, LoopSetup::default()))
+        .map(|n| FigureCase::load(inputs, n, LoopSetup::default()))
         .collect::<Result<Vec<_>, _>>()?;
     let mut checks = Vec::new();
     for (p, conv) in data.iter().zip(&conventional) {
@@ -416,7 +416,7 @@ pub fn y_ap2(inputs: &Inputs) -> Result<super::Figure, FigureError> {
 /// The paper's `f_ff` sweep of one scenario.
 pub(crate) struct FfSweep {
     /// The scenario.
-    pub case: Case,
+    pub case: FigureCase,
     /// The `f_ff` values \[Hz\].
     pub f_ffs: Vec<f64>,
     /// `Y_outer` per `f_ff`.
@@ -429,7 +429,7 @@ pub(crate) struct FfSweep {
 /// 2000 Hz is `f_s/2`, which the firmware refuses; the continuous model
 /// takes it, so the design's feedforward is set after validation.
 pub(crate) fn ff_sweep(inputs: &Inputs, scenario: &str, f: &[f64]) -> Result<FfSweep, FigureError> {
-    let case = Case::load(inputs, scenario, LoopSetup::default())?;
+    let case = FigureCase::load(inputs, scenario, LoopSetup::default())?;
     let f_ffs = freqs(SWEEP_F_HZ.0, SWEEP_F_HZ.1, inputs.size.sweep_values);
     let tau = case.tau_d_s();
     let rows = f_ffs
