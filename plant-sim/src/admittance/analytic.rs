@@ -63,6 +63,8 @@ pub enum AnalyticError {
         name: &'static str,
         /// The refused value.
         value: f64,
+        /// The bound it misses (`finite`, `finite and > 0`, ...).
+        need: &'static str,
     },
     /// No steady state was found: the requested power exceeds what the
     /// converter and grid can transfer, or Newton did not converge.
@@ -88,7 +90,9 @@ impl fmt::Display for AnalyticError {
             AnalyticError::InvalidDelay { tau_d_s } => {
                 write!(f, "delay tau_d = {tau_d_s} s: must be finite and >= 0")
             }
-            AnalyticError::InvalidInput { name, value } => write!(f, "`{name}` = {value}: not usable"),
+            AnalyticError::InvalidInput { name, value, need } => {
+                write!(f, "`{name}` = {value}: must be {need}")
+            }
             AnalyticError::NoSteadyState { residual_pu } => write!(
                 f,
                 "no steady state for the requested P_r, Q_r on this grid (power mismatch {residual_pu:.3e} pu)"
@@ -344,13 +348,18 @@ impl OperatingPoint {
             ("i_a.im", i_a.im),
         ] {
             if !x.is_finite() {
-                return Err(AnalyticError::InvalidInput { name, value: x });
+                return Err(AnalyticError::InvalidInput {
+                    name,
+                    value: x,
+                    need: "finite",
+                });
             }
         }
         if !(omega_1_rad_s.is_finite() && omega_1_rad_s > 0.0) {
             return Err(AnalyticError::InvalidInput {
                 name: "omega_1_rad_s",
                 value: omega_1_rad_s,
+                need: "finite and > 0",
             });
         }
         let y_va0 = VaContinuous::new(design).eval(Complex64::new(0.0, 0.0));
@@ -359,6 +368,7 @@ impl OperatingPoint {
             return Err(AnalyticError::InvalidInput {
                 name: "|v_r|",
                 value: 0.0,
+                need: "non-zero (the back-EMF sets the dq frame)",
             });
         }
         let rot = emf.conj() / emf.norm();
@@ -448,18 +458,24 @@ impl OperatingPoint {
         p_r_pu: f64,
         q_r_pu: f64,
     ) -> Result<Self, AnalyticError> {
+        let (positive, non_negative, finite) = ("finite and > 0", "finite and >= 0", "finite");
         let checks = [
-            ("l_g_h", grid.l_g_h, grid.l_g_h > 0.0),
-            ("r_g_ohm", grid.r_g_ohm, grid.r_g_ohm >= 0.0),
-            ("c_g_f", grid.c_g_f, grid.c_g_f >= 0.0),
-            ("v_ll_rms_v", grid.v_ll_rms_v, grid.v_ll_rms_v > 0.0),
-            ("f_hz", grid.f_hz, grid.f_hz > 0.0),
-            ("p_r_pu", p_r_pu, true),
-            ("q_r_pu", q_r_pu, true),
+            ("l_g_h", grid.l_g_h, grid.l_g_h > 0.0, positive),
+            ("r_g_ohm", grid.r_g_ohm, grid.r_g_ohm >= 0.0, non_negative),
+            ("c_g_f", grid.c_g_f, grid.c_g_f >= 0.0, non_negative),
+            (
+                "v_ll_rms_v",
+                grid.v_ll_rms_v,
+                grid.v_ll_rms_v > 0.0,
+                positive,
+            ),
+            ("f_hz", grid.f_hz, grid.f_hz > 0.0, positive),
+            ("p_r_pu", p_r_pu, true, finite),
+            ("q_r_pu", q_r_pu, true, finite),
         ];
-        for (name, value, ok) in checks {
+        for (name, value, ok, need) in checks {
             if !(ok && value.is_finite()) {
-                return Err(AnalyticError::InvalidInput { name, value });
+                return Err(AnalyticError::InvalidInput { name, value, need });
             }
         }
         let b = &design.bases;
