@@ -513,7 +513,8 @@ fn a_missing_included_file_is_named_with_the_key_that_names_it() {
     assert_names(&e, "nofile.toml", "converter.file", "table-x.toml");
     let e = Scenario::load("/nonexistent/scenario.toml").unwrap_err();
     assert_eq!(e.kind, ScenarioErrorKind::Io);
-    assert!(e.to_string().contains("/nonexistent/scenario.toml"));
+    assert_eq!(e.file, Path::new("/nonexistent/scenario.toml"));
+    assert!(e.to_string().contains("/nonexistent/scenario.toml"), "{e}");
 }
 
 #[test]
