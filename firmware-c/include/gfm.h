@@ -258,6 +258,9 @@ typedef struct {
   uint32_t restart_max;
   // The window of `restart_max`, from the first restart of a series [s].
   float restart_window_s;
+  // The grid reactance the synchronisation assumes while current-limited
+  // or in a sag [pu] (`[0, 2]`; default 0.25).
+  float x_g_est_pu;
 } GfmParams;
 
 // A refused parameter, filled by the calls that validate.

@@ -218,6 +218,9 @@ pub struct GfmParams {
     pub restart_max: u32,
     /// The window of `restart_max`, from the first restart of a series \[s\].
     pub restart_window_s: f32,
+    /// The grid reactance the synchronisation assumes while current-limited
+    /// or in a sag \[pu\] (`[0, 2]`; default 0.25).
+    pub x_g_est_pu: f32,
 }
 
 /// Supervisor states for [`GfmSupervisorState::state`].

@@ -156,6 +156,7 @@ fn params_from_words(w: &[u32]) -> GfmParams {
         t_restart_s: g(25),
         restart_max: w[26],
         restart_window_s: g(27),
+        x_g_est_pu: g(28),
     }
 }
 

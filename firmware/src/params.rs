@@ -56,6 +56,7 @@ const DEFAULTS: Params<f64> = Params {
     t_restart_s: 0.2,
     restart_max: 3,
     restart_window_s: 60.0,
+    x_g_est_pu: 0.25,
 };
 
 /// The paper's Table I (100 MW, 400 kV, 4 kHz), `f_ff = 50 Hz`, IMC VA.
@@ -509,6 +510,7 @@ impl<T: Real> Params<T> {
             T::zero(),
             T::lit(86_400.0),
         )?;
+        within(Param::XGEst, self.x_g_est_pu, T::zero(), T::lit(2.0))?;
         Ok(())
     }
 
@@ -538,6 +540,7 @@ impl<T: Real> Params<T> {
             omega0_rad_s: omega_base,
             f_filter_hz: self.f_pq_filter_hz,
             ts_s: ts,
+            x_g_est_pu: self.x_g_est_pu,
         });
         Design {
             bases: Bases {
@@ -709,6 +712,16 @@ mod tests {
                 "zero restart window",
                 |p| p.restart_window_s = 0.0,
                 Param::RestartWindow,
+            ),
+            (
+                "negative grid reactance estimate",
+                |p| p.x_g_est_pu = -0.1,
+                Param::XGEst,
+            ),
+            (
+                "grid reactance estimate above 2 pu",
+                |p| p.x_g_est_pu = 2.5,
+                Param::XGEst,
             ),
         ];
         for (what, mutate, param) in cases {

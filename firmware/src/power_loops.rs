@@ -8,9 +8,10 @@
 //! E     = E_0 + k_iq int (Q_r - Q) dt                              [pu]
 //! ```
 //!
-//! While the converter is current-limited both loops run on the powers of
-//! the virtual source into the measured PCC-voltage direction instead (see
-//! [`PowerLoopGains::tick`]). Integrators are forward-Euler at `T_s`; the frequency deviation
+//! While the converter is current-limited, or the grid voltage has sagged
+//! below [`V_SAG_PU`], both loops run on the powers of the virtual source
+//! into the direction of the estimated grid voltage
+//! `v_g = v - j X_g,est i` instead (see [`PowerLoopGains::tick`]). Integrators are forward-Euler at `T_s`; the frequency deviation
 //! `omega - omega_0` is clamped to `+-2 pi f_dev_max`, and `E` to
 //! `[E_min, E_max]`, by clamping the integrators (no windup).
 //!
@@ -70,16 +71,28 @@ pub struct PowerLoopGains<T> {
     k_iq_ts: T,
     e_int_min_pu: T,
     e_int_max_pu: T,
+    /// The grid reactance the synchronisation assumes, `X_g,est` \[pu\]:
+    /// the grid-voltage estimate is `v_g = v - j X_g,est i`.
+    pub x_g_est_pu: T,
 }
 
-/// Below this PCC voltage \[pu\] its angle is no reference: while
-/// current-limited the loops then hold (frequency and `E`). A limited
-/// converter makes `|Z_g| i_ref_limit` of the PCC voltage itself (0.6 pu
-/// on SCR 2, 0.12 pu on SCR 10); synchronising on that part is positive
-/// feedback (the voltage turns with the frame) and winds the frequency
-/// to its clamp. Half the nominal voltage keeps most of that self-made
-/// voltage out (`docs/ride-through.md`).
+/// Below this estimated grid voltage `|v_g|` \[pu\] its angle is no
+/// reference: while synchronising (limited or in a sag) the loops then
+/// hold (frequency and `E`), as a PLL freezes its frequency in a fault.
+/// What `X_g,est` does not remove of the converter's own voltage drop
+/// across the grid, `|X_g - X_g,est| i_ref_limit`, turns with the
+/// controller's frame; synchronising on it is positive feedback. Half the
+/// nominal voltage keeps that part (0.3 pu on SCR 2 with the default
+/// `X_g,est`) from dominating (`docs/ride-through.md`).
 pub const V_SYNC_MIN_PU: f64 = 0.5;
+
+/// Below this estimated grid voltage `|v_g|` \[pu\] the loops synchronise
+/// whether or not the current is limited. In a sag to `V_g` the converter
+/// can deliver at most about `E V_g / (X_v + X_g)` (0.25 pu at `V_g` =
+/// 0.2 pu on SCR 2, against `P_r` up to 1 pu): the loop on the measured
+/// power then has no equilibrium and winds the angle away within the sag
+/// (`docs/ride-through.md`).
+pub const V_SAG_PU: f64 = 0.7;
 
 /// What the outer loops are designed from, validated by
 /// [`Params::design`](crate::Params::design).
@@ -105,6 +118,8 @@ pub struct PowerLoopDesign<T> {
     pub f_filter_hz: T,
     /// Sample period \[s\].
     pub ts_s: T,
+    /// The grid reactance the synchronisation assumes \[pu\].
+    pub x_g_est_pu: T,
 }
 
 impl<T: Real> PowerLoopGains<T> {
@@ -121,6 +136,7 @@ impl<T: Real> PowerLoopGains<T> {
             omega0_rad_s,
             f_filter_hz,
             ts_s,
+            x_g_est_pu,
         } = *d;
         let z2 = r_v_pu * r_v_pu + l_v_pu * l_v_pu;
         let k = e0_pu * l_v_pu / z2;
@@ -150,6 +166,7 @@ impl<T: Real> PowerLoopGains<T> {
             ts_s,
             filter,
             y_v_pu: Complex::new(r_v_pu / z2, -l_v_pu / z2),
+            x_g_est_pu,
         }
     }
 }
@@ -189,10 +206,20 @@ impl<T: Real> PowerLoopGains<T> {
         (v.re * i.re + v.im * i.im, v.im * i.re - v.re * i.im)
     }
 
+    /// The grid-voltage estimate `v_g = v - j X_g,est i` \[pu\] from the
+    /// PCC voltage and the converter current in the controller's frame: the
+    /// PCC voltage without the converter's own drop across the grid
+    /// reactance.
+    #[inline(always)]
+    pub fn grid_voltage(&self, v: Complex<T>, i: Complex<T>) -> Complex<T> {
+        let x = self.x_g_est_pu;
+        Complex::new(v.re + x * i.im, v.im - x * i.re)
+    }
+
     /// The power `P_s + j Q_s` the voltage source `E + j0` behind the
     /// virtual impedance would deliver into a 1 pu voltage in the direction
-    /// of the measured `v` \[pu\]: `P_s + j Q_s = u conj((E - u) y_v)`,
-    /// `u = v/|v|`.
+    /// of `v` (the [grid-voltage estimate](Self::grid_voltage)) \[pu\]:
+    /// `P_s + j Q_s = u conj((E - u) y_v)`, `u = v/|v|`.
     /// For an inductive `Z_v` and `u = e^{-j delta}`, `P_s = E sin(delta)/X_v`:
     /// its slope at small `delta` is the `K` of the gain rule, so the angle
     /// loop synchronising on it keeps its designed double pole at `-alpha`.
@@ -216,22 +243,26 @@ impl<T: Real> PowerLoopGains<T> {
     /// angle, returns that angle with the new `omega` and `E`, and advances
     /// the angle to the next tick.
     ///
-    /// With `limited` (the converter is current-limited) the measured
-    /// powers say nothing about the angle: a current-limited converter
+    /// With `limited` (the converter is current-limited), or with the
+    /// [grid-voltage estimate](Self::grid_voltage) below [`V_SAG_PU`], the
+    /// measured powers say nothing about the angle: a current-limited converter
     /// cannot deliver `P_r`, and on the limit circle `P` falls as the angle
     /// grows, so a loop on `P_r - P` runs away and slips poles, and a loop
     /// frozen at its last frequency stays wherever a phase jump left it.
     /// Instead the angle loop, with its own gains and integrator, runs on
     /// `P_r - P_s` with the [synchronising power](Self::synchronising_power)
-    /// `P_s` of the measured PCC-voltage direction: it keeps the power angle
+    /// `P_s` of the estimated grid-voltage direction: it keeps the power angle
     /// the voltage source would have, follows phase jumps and frequency
     /// changes of the grid, and brings the converter back to the angle at
     /// which its VA current is below the limit, where limiting ends. `E`
     /// runs on `Q_r - Q_s` likewise: a sag does not wind it (the voltage is
     /// normalised to 1 pu), and an `E` that a sag without limiting wound
     /// down to `E_min` returns to where the source delivers `Q_r`, so
-    /// limiting that its low `E` causes ends. With the PCC voltage below
-    /// [`V_SYNC_MIN_PU`] both loops hold.
+    /// limiting that its low `E` causes ends. In a sag the converter cannot
+    /// deliver `P_r` either, limited or not. With the grid-voltage estimate
+    /// below [`V_SYNC_MIN_PU`] both loops hold. The estimate removes the
+    /// converter's own drop across the grid, which turns with the
+    /// controller's frame: synchronising on it would be positive feedback.
     #[inline(always)]
     pub fn tick(
         &self,
@@ -251,8 +282,9 @@ impl<T: Real> PowerLoopGains<T> {
         // In [E_min, E_max]: the integrator is clamped to
         // [E_min - E_0, E_max - E_0] below.
         let e = self.e0_pu + st.e_int_pu;
-        let (e_p, e_q) = if limited {
-            match self.synchronising_power(v, e) {
+        let v_g = self.grid_voltage(v, i);
+        let (e_p, e_q) = if limited || v_g.norm_sqr() < T::lit(V_SAG_PU * V_SAG_PU) {
+            match self.synchronising_power(v_g, e) {
                 Some(s) => (p_r - s.re, q_r - s.im),
                 None => (T::zero(), T::zero()),
             }
@@ -316,6 +348,7 @@ mod tests {
             omega0_rad_s: w0,
             f_filter_hz: 0.0,
             ts_s: 2.5e-4,
+            x_g_est_pu: 0.25,
         })
     }
 
@@ -451,5 +484,54 @@ mod tests {
         assert_eq!(d_omega, 0.0);
         assert_eq!(e, g.e0_pu);
         assert!((delta + 30f64.to_radians()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn grid_voltage_removes_the_converters_own_drop_across_x_g_est() {
+        let g = gains();
+        let v_g = Complex::from_polar(0.2, -0.4);
+        let i = Complex::from_polar(1.2, -1.1);
+        let v = v_g + Complex::new(0.0, g.x_g_est_pu) * i;
+        assert!((g.grid_voltage(v, i) - v_g).norm() < 1e-15);
+    }
+
+    /// A sag to `v_g_pu` on a grid of reactance `X_g,est`, unlimited, with a
+    /// converter current the sag leaves far below `P_r` (a fixed 0.3 pu at
+    /// -60 deg in the controller's frame): returns `delta` to the grid
+    /// voltage, the frequency deviation and `E` after `t_s`.
+    fn sagged(v_g_pu: f64, t_s: f64) -> (f64, f64, f64) {
+        let g = gains();
+        let mut st = PowerLoopState::default();
+        let mut delta = 0.2;
+        let mut out = PowerLoopOutput::default();
+        let i = Complex::from_polar(0.3, -60f64.to_radians());
+        for _ in 0..(t_s / g.ts_s) as usize {
+            let v_g = Complex::from_polar(v_g_pu, -delta);
+            let v = v_g + Complex::new(0.0, g.x_g_est_pu) * i;
+            out = g.tick(&mut st, 0.9, 0.0, v, i, false);
+            delta += (out.omega_rad_s - g.omega0_rad_s) * g.ts_s;
+        }
+        (delta, out.omega_rad_s - g.omega0_rad_s, out.e_pu)
+    }
+
+    #[test]
+    fn in_a_sag_the_loops_synchronise_to_the_grid_voltage_estimate_unlimited() {
+        let g = gains();
+        // P = Re(v conj i) is about 0.15 pu against P_r = 0.9: on the
+        // measured power the angle would wind away; synchronising on the
+        // estimated grid voltage it settles where P_s = P_r.
+        let (delta, d_omega, e) = sagged(0.6, 2.0);
+        let s = g
+            .synchronising_power(Complex::from_polar(1.0, -delta), e)
+            .unwrap();
+        assert!((s.re - 0.9).abs() < 1e-3, "P_s = {}", s.re);
+        assert!(
+            delta.abs() < core::f64::consts::FRAC_PI_2,
+            "delta = {delta}"
+        );
+        assert!(d_omega.abs() < 1e-2, "{d_omega} rad/s off");
+        // Deeper, the loops hold: frequency and E where they were.
+        let (delta, d_omega, e) = sagged(0.3, 0.5);
+        assert_eq!((delta, d_omega, e), (0.2, 0.0, g.e0_pu));
     }
 }

@@ -19,8 +19,7 @@
 //!
 //! No non-finite value; `|i_r|` never above its limit; no trip and the
 //! sampled phase currents below the trip level; no pole slip (the engine's
-//! count of the source-to-frame angle passing through +-180 deg; reported
-//! only in a row marked [`Expect::RideThroughKnownSlip`]); under an
+//! count of the source-to-frame angle passing through +-180 deg); under an
 //! unbalanced source, the sampled phase currents at most
 //! [`Criteria::unbalanced_current_factor`] times the `|i_r|` limit from
 //! [`Criteria::unbalanced_after_s`] after the fault starts; `P` and `Q`
@@ -90,12 +89,6 @@ pub enum Expect {
     /// The envelope's rule ([`Expect::RideThrough`] unless it trips, and
     /// then [`Expect::TripAndRestart`]).
     RideThroughOrRestart,
-    /// [`Expect::RideThrough`] with its pole slips reported, not asserted:
-    /// a known gap, named in `why` and in `docs/ride-through.md`.
-    RideThroughKnownSlip {
-        /// Why this row still slips.
-        why: &'static str,
-    },
 }
 
 /// The bounds every row shares.
@@ -514,15 +507,6 @@ fn check_run(
     match expect {
         Expect::RideThrough => {
             ride_through_checks(run, &lim, criteria, t_end, criteria.recovery_s, "", r);
-            diagnostics(run, &lim, k_event, "", r);
-        }
-        Expect::RideThroughKnownSlip { why } => {
-            let reported = Criteria {
-                no_pole_slip: false,
-                ..*criteria
-            };
-            ride_through_checks(run, &lim, &reported, t_end, criteria.recovery_s, "", r);
-            r.note(format!("pole slips reported, not asserted: {why}"));
             diagnostics(run, &lim, k_event, "", r);
         }
         Expect::RideThroughOrRestart if run.trace.fault.is_none() => {

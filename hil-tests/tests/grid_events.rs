@@ -137,16 +137,10 @@ const EVENTS: &[GridEvent] = &[
         scenario: "events/scr2-sag-0.5pu-300ms.toml",
         expect: RideThrough,
     },
-    // The one row that still slips a pole (docs/ride-through.md, "What is
-    // left"): in the sag the limited converter makes 0.6 pu of the PCC
-    // voltage itself across the SCR 2 grid, more than the 0.2 pu the grid
-    // leaves, and the synchronising loop has no equilibrium on it.
     GridEvent {
         name: "SCR 2: sag to 0.2 pu for 150 ms",
         scenario: "events/scr2-sag-0.2pu-150ms.toml",
-        expect: Expect::RideThroughKnownSlip {
-            why: "on SCR 2 the limited converter's own 0.6 pu drop dominates the 0.2 pu PCC voltage the sag leaves",
-        },
+        expect: RideThrough,
     },
     GridEvent {
         name: "SCR 2: voltage step +0.05 pu",

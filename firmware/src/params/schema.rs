@@ -115,6 +115,10 @@ macro_rules! params_schema {
             restart_max: count = RestartMax (0.0, 100.0);
             /// The window of `restart_max`, from the first restart of a series \[s\].
             restart_window_s: real = RestartWindow (0.0, 86_400.0);
+            /// The grid reactance `X_g,est` \[pu\] the synchronisation assumes while
+            /// current-limited or in a sag: it synchronises on `v - j X_g,est i`,
+            /// the PCC voltage without the converter's own drop across the grid.
+            x_g_est_pu: real = XGEst (0.0, 2.0);
         }
     };
     // Every entry brought to one form, then the callback.
