@@ -11,7 +11,7 @@
 //!    (`params/pil/`, `params/scenarios/`: converter, grid, events such as
 //!    sags, dc-link dips, NaN samples and reset + enable), played by
 //!    plant-sim's engine with the host's controller in the loop (the
-//!    protocol's [`Machine`], the same code the image runs):
+//!    protocol's [`Machine`](protocol::Machine), the same code the image runs):
 //!    [`closed_loop::run`] gives a [`Recording`], the requests and the
 //!    host's replies.
 //! 3. [`Pil::run`] replays the requests on the image under QEMU and returns
