@@ -352,6 +352,7 @@ impl<T: Real> Controller<T> {
             self.begin_running(theta, T::zero());
             self.p_r_pu = self.target_pq_pu.re;
             self.q_r_pu = self.target_pq_pu.im;
+            self.ramping = false;
         }
     }
 
@@ -723,8 +724,9 @@ impl<T: Real> Controller<T> {
         // duties lie in `[0, 1]` with a margin (`1.5e-5`) far above the
         // rounding of the chain (a few `1e-7` in f32).
         let inv_vdc = T::one() / m.v_dc_v;
-        let half = T::lit(0.5);
-        let duty = e_abc.map(|e| half + (e + v0) * inv_vdc);
+        // `0.5 + (e_k + v0)/V_dc` with the legs' common part formed once.
+        let offset = T::lit(0.5) + v0 * inv_vdc;
+        let duty = e_abc.map(|e| offset + e * inv_vdc);
 
         self.telemetry = Telemetry {
             theta_rad: pq.theta_rad,

@@ -139,8 +139,8 @@ impl<T: Real> PhasePeakLimit<T> {
     }
 
     /// A period's end: the rise (or the return to 1) of the scale, and a
-    /// new period. Once a period, so out of the tick's line.
-    #[inline(never)]
+    /// new period.
+    #[inline(always)]
     fn end_period(&self, st: &mut PhasePeakState<T>) {
         if 2 * st.limited_ticks < self.period_ticks {
             st.cut = T::zero();
