@@ -536,21 +536,20 @@ impl<T: Real> Controller<T> {
         if ok {
             None
         } else {
-            self.classify(m, i_peak_a)
+            self.classify(m)
         }
     }
 
     /// Which fault a measurement that failed [`Self::check`] is, in order of
-    /// precedence: non-finite, overcurrent, voltage, dc link. `i_peak_a` is
-    /// [`peak_of`] the phase currents, as `check` had it.
+    /// precedence: non-finite, overcurrent, voltage, dc link.
     #[inline(never)]
-    fn classify(&self, m: &Measurements<T>, i_peak_a: T) -> Option<Fault> {
+    fn classify(&self, m: &Measurements<T>) -> Option<Fault> {
         let lim = &self.design.limits;
-        // A peak is NaN or infinite exactly when one of its values is, so
-        // the first test covers all seven values; for finite values the
-        // integer compares are the comparisons their names say
+        // A peak (`peak_of`) is NaN or infinite exactly when one of its
+        // values is, so the first test covers all seven values; for finite
+        // values the integer compares are the comparisons their names say
         // (`v_dc_min_v > 0`).
-        let v_peak_v = peak_of(&m.v_abc_v);
+        let (i_peak_a, v_peak_v) = (peak_of(&m.i_abc_a), peak_of(&m.v_abc_v));
         if !(i_peak_a.is_finite() & v_peak_v.is_finite() & m.v_dc_v.is_finite()) {
             Some(Fault::NonFiniteMeasurement)
         } else if !i_peak_a.abs_within_bits(lim.i_trip_a) {
