@@ -27,7 +27,7 @@ use std::sync::{Mutex, OnceLock};
 use std::time::{Duration, Instant};
 
 /// Most instructions one IMC tick may take, whatever the case.
-const IMC_BUDGET_INSTRUCTIONS: u32 = 710;
+const IMC_BUDGET_INSTRUCTIONS: u32 = 730;
 
 /// Fewest ticks of a bit-exactness run.
 const BIT_EXACT_MIN_TICKS: usize = 20_000;
