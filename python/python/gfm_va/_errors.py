@@ -43,7 +43,9 @@ class ParamError(Error, ValueError):
 
 
 class SweepError(Error, ValueError):
-    """A sweep spec that is refused (``file`` is the spec)."""
+    """A sweep spec that is refused: ``file`` is the spec, ``field`` the key
+    path (``axes[0]``, ``band_hz``, ``map.z``) when the error is about one
+    field, or None for a TOML error (its message names the line)."""
 
 
 class SimulationError(Error, RuntimeError):
