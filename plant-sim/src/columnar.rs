@@ -6,7 +6,7 @@
 //! A run's samples are written as they come, one row group per
 //! [`ROW_GROUP`] samples, so a run of any length holds one group.
 
-use crate::engine::Sample;
+use crate::engine::{Sample, StatusCode};
 use crate::output::{sample_numbers, SampleSink, CSV_COLUMNS};
 use crate::sweep::{Cell, Kind, Table};
 use parquet::basic::{ConvertedType, Repetition, Type as Physical};
@@ -16,7 +16,7 @@ use parquet::file::properties::WriterProperties;
 use parquet::file::reader::{FileReader, SerializedFileReader};
 use parquet::file::writer::SerializedFileWriter;
 use parquet::record::Field;
-use parquet::schema::types::Type as SchemaType;
+use parquet::schema::types::{ColumnPath, Type as SchemaType};
 use std::fs::File;
 use std::io;
 use std::path::Path;
@@ -35,6 +35,8 @@ struct Column<'a> {
     name: &'a str,
     physical: Physical,
     optional: bool,
+    /// Dictionary-encoded (few distinct values) or plain.
+    dictionary: bool,
 }
 
 /// A file at `path` with the columns `columns` under the message `message`.
@@ -68,9 +70,22 @@ fn writer(
         .with_fields(fields)
         .build()
         .map_err(io_err)?;
-    let props = Arc::new(WriterProperties::builder().build());
+    let props = columns
+        .iter()
+        .filter(|c| !c.dictionary)
+        .fold(WriterProperties::builder(), |b, c| {
+            b.set_column_dictionary_enabled(ColumnPath::from(c.name), false)
+        });
+    let props = Arc::new(props.build());
     SerializedFileWriter::new(File::create(path)?, Arc::new(schema), props).map_err(io_err)
 }
+
+/// The columns of a run that change only at events (references, the
+/// feedforward cut-off, the status): dictionary-encoded. The others are
+/// measurements and controller states that almost never repeat a value;
+/// they are written plain, as hashing every value into a dictionary
+/// costs more than the run.
+const RUN_DICTIONARY_COLUMNS: [&str; 4] = ["p_r_pu", "q_r_pu", "f_ff_hz", "status"];
 
 /// A run's samples as Parquet: the [`CSV_COLUMNS`], numbers as `DOUBLE`,
 /// `status` as a UTF-8 string.
@@ -78,6 +93,8 @@ pub struct ParquetWriter {
     file: Option<SerializedFileWriter<File>>,
     numbers: Vec<Vec<f64>>,
     status: Vec<ByteArray>,
+    /// The last status and its string (shared by the rows that repeat it).
+    last_status: Option<(StatusCode, ByteArray)>,
 }
 
 impl ParquetWriter {
@@ -95,12 +112,14 @@ impl ParquetWriter {
                     Physical::BYTE_ARRAY
                 },
                 optional: false,
+                dictionary: RUN_DICTIONARY_COLUMNS.contains(name),
             })
             .collect();
         Ok(Self {
             file: Some(writer(path, "run", &columns)?),
             numbers: vec![Vec::with_capacity(ROW_GROUP); n],
             status: Vec::with_capacity(ROW_GROUP),
+            last_status: None,
         })
     }
 
@@ -138,7 +157,15 @@ impl SampleSink for ParquetWriter {
         for (col, x) in self.numbers.iter_mut().zip(sample_numbers(s)) {
             col.push(x);
         }
-        self.status.push(ByteArray::from(s.status.name()));
+        let status = match &self.last_status {
+            Some((code, name)) if *code == s.status => name.clone(),
+            _ => {
+                let name = ByteArray::from(s.status.name());
+                self.last_status = Some((s.status, name.clone()));
+                name
+            }
+        };
+        self.status.push(status);
         if self.status.len() >= ROW_GROUP {
             self.flush_group()?;
         }
@@ -172,6 +199,7 @@ pub fn write_table(table: &Table, path: &Path) -> io::Result<()> {
                 Kind::Text => Physical::BYTE_ARRAY,
             },
             optional: true,
+            dictionary: true,
         })
         .collect();
     let mut file = writer(path, "sweep", &columns)?;

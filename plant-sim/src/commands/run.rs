@@ -7,7 +7,7 @@ use plant_sim::columnar::ParquetWriter;
 use plant_sim::engine::overview::{dq_of, Overview, PlotRecord};
 use plant_sim::engine::summary::{Summary, SummaryBuilder};
 use plant_sim::engine::{Engine, EngineError};
-use plant_sim::output::{csv_file, summary_json, summary_text, Background, SampleSink};
+use plant_sim::output::{summary_json, summary_text, Background, SampleSink};
 use plant_sim::render::{draw_dq, full_figure, zoom_figure, PlotError};
 use plant_sim::scenario::{Override, Scenario};
 use std::io::IsTerminal;
@@ -86,8 +86,8 @@ pub struct RunArgs {
     pub plot: bool,
 }
 
-/// Opens the time series' file.
-type OpenSink = fn(&Path) -> std::io::Result<Box<dyn SampleSink + Send>>;
+/// Opens the time series' file, written on threads of its own.
+type OpenSink = fn(&Path) -> std::io::Result<Background>;
 
 /// The time series' file format.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -120,11 +120,13 @@ pub fn main(args: &RunArgs) -> ExitCode {
     }
 
     let (ext, open): (_, OpenSink) = match args.format {
-        Format::Csv => ("csv", |p| Ok(Box::new(csv_file(p)?))),
-        Format::Parquet => ("parquet", |p| Ok(Box::new(ParquetWriter::create(p)?))),
+        Format::Csv => ("csv", Background::csv),
+        Format::Parquet => ("parquet", |p| {
+            Background::spawn(Box::new(ParquetWriter::create(p)?))
+        }),
     };
     let csv = args.out.join(format!("{}.{ext}", scenario.name));
-    let sink = match open(&csv).and_then(Background::spawn) {
+    let sink = match open(&csv) {
         Ok(w) => Box::new(w),
         Err(e) => return fail(EXIT_FAILED, format!("{}: {e}", csv.display())),
     };
