@@ -181,6 +181,18 @@ const EVENTS: &[GridEvent] = &[
         scenario: "events/lcl-scr10-to-scr2.toml",
         expect: RideThrough,
     },
+    // The damped LCL filter (R_d 0.29 pu) on the SCR-18 grid with its C_g
+    // (1.75 pu) at the PCC, behind L_fg.
+    GridEvent {
+        name: "LCL with C_g, SCR 18: phase jump +20 deg",
+        scenario: "events/lcl-cg-scr18-phase-jump-plus20.toml",
+        expect: RideThrough,
+    },
+    GridEvent {
+        name: "LCL with C_g: SCR 18 -> SCR 10 without C_g -> back",
+        scenario: "events/lcl-cg-scr18-to-scr10-without-cg.toml",
+        expect: RideThrough,
+    },
 ];
 
 #[test]

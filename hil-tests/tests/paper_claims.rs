@@ -258,6 +258,8 @@ const CLAIMS: &[Claim] = &[
         verdicts_agree("lab-imc-ff1500.toml"),
         verdicts_agree("lcl-conv-ff1500.toml"),
         verdicts_agree("lcl-imc-ff50.toml"),
+        verdicts_agree("lcl-cg-conv-ff1500.toml"),
+        verdicts_agree("lcl-cg-imc-ff1500.toml"),
 ];
 
 /// The analytic rows: milliseconds each.

@@ -116,6 +116,8 @@ fn linearised_and_measured_admittance_agree_within_two_percent_table_i() {
     check_linearised_vs_measured("sim-conv-ff1500", setup, &f);
     // The LCL filter: v is the capacitor-node voltage.
     check_linearised_vs_measured("lcl-imc-ff50", LoopSetup::default(), &f);
+    // The LCL filter with the grid's C_g behind it.
+    check_linearised_vs_measured("lcl-cg-imc-ff1500", LoopSetup::default(), &f);
 }
 
 #[test]
@@ -189,6 +191,7 @@ fn analytic_outer_admittance_matches_measured_at_low_frequency() {
         "sim-imc-ff1500",
         "lab-imc-ff150",
         "lcl-imc-ff50",
+        "lcl-cg-imc-ff1500",
     ] {
         let v = views(name, LoopSetup::default(), &log_space(2.0, 100.0, 8));
         let ts = v.lin.ts_s;
@@ -220,6 +223,7 @@ fn analytic_inner_admittance_matches_measured_above_the_outer_loop_bandwidth() {
         ("sim-imc-ff1500", 150.0),
         ("lab-imc-ff1500", 100.0),
         ("lcl-imc-ff50", 150.0),
+        ("lcl-cg-imc-ff1500", 150.0),
     ] {
         let ts = scenario(name).ts_s();
         let f = log_space(f_lo, 0.3 / ts, 8);

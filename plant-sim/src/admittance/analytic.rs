@@ -481,7 +481,7 @@ impl OperatingPoint {
         let b = &design.bases;
         let w1 = 2.0 * std::f64::consts::PI * grid.f_hz;
         let y_va = VaContinuous::new(design).eval(Complex64::new(0.0, 0.0));
-        let (y_g, y_sh) = topology.closure(grid, w1);
+        let (y_g, y_sh, y_src) = topology.closure(grid, w1);
         let den = y_va + y_g + y_sh;
         let v_s_mag = grid.v_ll_rms_v * PEAK_PER_LL_RMS;
         let s_base = b.v_peak_v * b.i_peak_a;
@@ -489,10 +489,10 @@ impl OperatingPoint {
         // v0, i0 and their derivatives with respect to E and phi.
         let network = |e_pu: f64, phi: f64| {
             let v_s = Complex64::from_polar(v_s_mag, phi);
-            let v0 = (y_va * (e_pu * b.v_peak_v) + v_s * y_g) / den;
+            let v0 = (y_va * (e_pu * b.v_peak_v) + v_s * y_src) / den;
             let i0 = y_va * (e_pu * b.v_peak_v - v0);
             let dv_de = y_va * b.v_peak_v / den;
-            let dv_dphi = J * v_s * y_g / den;
+            let dv_dphi = J * v_s * y_src / den;
             let di_de = y_va * (b.v_peak_v - dv_de);
             let di_dphi = -y_va * dv_dphi;
             let s = v0 * i0.conj() / s_base;

@@ -225,7 +225,7 @@ pub struct RotatingComponent {
 
 /// The response over one period of the network to a unit rotating input
 /// on the source terminals, (P7): `expm([A B_s; 0 omega J] T_s) = [Phi Psi;
-/// 0 R]`, returns `Psi` (6x2, per volt of the input's alpha-beta value at
+/// 0 R]`, returns `Psi` (10x2, per volt of the input's alpha-beta value at
 /// the start of the period). Exact for the continuous sinusoid. Errors name
 /// a non-finite frequency or period.
 pub fn rotating_input_response(
@@ -244,7 +244,7 @@ pub fn rotating_input_response(
 #[derive(Debug, Clone, PartialEq)]
 pub(super) struct SourcePerturbation {
     pub(super) omega_rad_s: Vec<f64>,
-    /// `Psi(omega_k)` per volt (6x2); without capacitor in the embedding of
+    /// `Psi(omega_k)` per volt (10x2); without capacitor in the embedding of
     /// [`ContinuousModel`] (`i_g` rows copied from `i_f`, `v` rows zero).
     pub(super) psi: Vec<InputMatrix>,
     /// `R(omega_k T_s)`.

@@ -74,11 +74,11 @@
 //! ([`expm`]: scaling and squaring with a degree-13 Padé approximant); the
 //! rotation `R` is filled in from `cos`/`sin` so the oscillator keeps its
 //! amplitude. The plant keeps `w = [x; u; e]` (state, oscillator, held
-//! converter voltage), so the step is one fixed-size 8x10 matrix-vector
+//! converter voltage), so the step is one fixed-size 12x14 matrix-vector
 //! product `[x; u]_{k+1} = [Phi V_hat Psi Gamma; 0 R 0] w_k`: no allocation,
 //! no branching on the network topology.
 //!
-//! Without capacitor the same 6-state layout is kept (one hot path for both
+//! Without capacitor the same 10-state layout is kept (one hot path for all
 //! topologies): the `v` slot stays at zero and the `i_g` slot is a copy of
 //! `i_f`; [`ContinuousModel`] documents this embedding.
 //!
@@ -102,11 +102,11 @@
 //! |--------------------------------|-------------------------------------|----------------------------------|
 //! | [`Plant::set_source_amplitude`] | the `V_hat Psi` block (a scale)    | source angle                      |
 //! | [`Plant::jump_source_phase`]   | nothing (rotates `u`)               | source amplitude                  |
-//! | [`Plant::set_source_phases`]   | source columns (one 8x8 `expm`, for `-omega`) | source angle          |
-//! | [`Plant::set_source_frequency`] | source columns (one 8x8 `expm`)    | source angle and amplitude        |
+//! | [`Plant::set_source_phases`]   | source columns (one 12x12 `expm`, for `-omega`) | source angle          |
+//! | [`Plant::set_source_frequency`] | source columns (one 12x12 `expm`)    | source angle and amplitude        |
 //! | [`Plant::start_frequency_ramp`] | source columns, every ramp step    | source angle and amplitude        |
-//! | [`Plant::set_grid_impedance`]  | everything (two 8x8 `expm`)         | inductor currents, `v` (see there) |
-//! | [`Plant::set_source_perturbation`] | one 8x8 `expm` per component    | everything (superposed)           |
+//! | [`Plant::set_grid_impedance`]  | everything (two 12x12 `expm`)         | inductor currents, `v` (see there) |
+//! | [`Plant::set_source_perturbation`] | one 12x12 `expm` per component    | everything (superposed)           |
 //!
 //! # Small-signal source perturbation
 //!
@@ -165,7 +165,7 @@ use discrete::{discretise_source, Discretisation, FrequencyRamp, SourceMap, Sour
 pub use discrete::{rotating_input_response, RotatingComponent};
 pub use network::{
     phasor_gains, ContinuousModel, InputMatrix, LclParams, Network, NetworkMatrix, NetworkState,
-    Topology, IDX_I_F, IDX_I_G, IDX_V, N_STATES,
+    Topology, IDX_I_F, IDX_I_FG, IDX_I_G, IDX_V, IDX_V_PCC, N_PAIRS, N_STATES,
 };
 pub use numerics::expm;
 use numerics::{clarke, inverse_clarke, rotation, wrap_angle};
@@ -207,7 +207,8 @@ pub struct Plant {
     ts_s: f64,
     model: ContinuousModel,
     coeffs: Discretisation,
-    /// `[i_f; v; i_g; u; e_held]`, alpha-beta (A, V, A, unit oscillator, V):
+    /// `[i_f; v; i_g; v_pcc; i_fg; u; e_held]`, alpha-beta (A, V, A, V, A,
+    /// unit oscillator, V):
     /// the network, the source oscillator and the converter voltage held by
     /// the zero-order hold.
     w: WVector,
@@ -366,6 +367,7 @@ impl Plant {
             v_abc_v: pair(IDX_V),
             i_g_abc_a: pair(IDX_I_G),
             v_g_abc_v: inverse_clarke(v_s),
+            v_pcc_abc_v: pair(IDX_V_PCC),
         }
     }
 
@@ -455,7 +457,7 @@ impl Plant {
     /// alike; [`Plant::set_source_amplitude`] makes the source balanced
     /// again. While unbalanced, `grid().v_ll_rms_v` is the amplitude of the
     /// positive sequence (line-line rms) and the step needs the source's
-    /// response at `-omega` too (one more 8x8 matrix exponential here, and
+    /// response at `-omega` too (one more 12x12 matrix exponential here, and
     /// per ramp step).
     pub fn set_source_phases(
         &mut self,
@@ -498,7 +500,7 @@ impl Plant {
 
     /// Sets the source frequency, Hz (> 0), continuing from the present angle
     /// (phase continuous). Cancels a running frequency ramp. Recomputes the
-    /// source columns (one 8x8 matrix exponential).
+    /// source columns (one 12x12 matrix exponential).
     pub fn set_source_frequency(&mut self, f_hz: f64) -> Result<(), PlantError> {
         check_frequency("f_hz", f_hz)?;
         self.retune_source(f_hz)?;
@@ -516,7 +518,7 @@ impl Plant {
     /// at every sample instant is exact, `theta_k = theta_0 + omega_0 t +
     /// pi rocof t^2`; within a step the angle error is at most
     /// `pi rocof T_s^2 / 4` (e.g. 5e-8 rad at 1 Hz/s and 250 us). The source
-    /// columns are recomputed (one 8x8 matrix exponential, some microseconds)
+    /// columns are recomputed (one 12x12 matrix exponential, some microseconds)
     /// on every ramp step and once more at its end.
     pub fn start_frequency_ramp(
         &mut self,
@@ -540,7 +542,7 @@ impl Plant {
     }
 
     /// Changes the grid impedance (`l_g_h > 0` H, `r_g_ohm >= 0` ohm,
-    /// `c_g_f >= 0` F, 0 = no capacitor; the LCL filter needs 0) and
+    /// `c_g_f >= 0` F, 0 = no capacitor) and
     /// recomputes the discretisation. What stays continuous:
     /// [`Network::carry_state`].
     pub fn set_grid_impedance(
@@ -559,9 +561,10 @@ impl Plant {
         let model = network.model();
         let coeffs =
             Discretisation::new(&model, TAU * self.grid.f_hz, self.ts_s, self.coeffs.source)?;
-        let v_m = clarke(self.true_state().v_abc_v);
+        let v_pcc = clarke(self.true_state().v_pcc_abc_v);
         let mut x = self.network_state();
-        self.network.carry_state(&network, &mut x, [v_m[0], v_m[1]]);
+        self.network
+            .carry_state(&network, &mut x, [v_pcc[0], v_pcc[1]]);
         self.set_network_state(&x);
         let perturbation = match &self.perturbation {
             Some(p) => Some(Box::new(p.rediscretise(&model, self.ts_s)?)),
@@ -610,8 +613,8 @@ impl Plant {
         &self.sensor
     }
 
-    /// The network state `x = [i_f; v; i_g]` now (alpha-beta pairs, A, V, A;
-    /// see [`IDX_I_F`], [`IDX_V`], [`IDX_I_G`]).
+    /// The network state `x = [i_f; v; i_g; v_pcc; i_fg]` now (alpha-beta
+    /// pairs, A, V, A, V, A; see [`IDX_I_F`] and the other indices).
     pub fn network_state(&self) -> NetworkState {
         self.w.fixed_rows::<N_STATES>(0).into_owned()
     }
@@ -631,7 +634,7 @@ impl Plant {
 
     /// Superposes the perturbation (P8) on the grid source from now on,
     /// replacing any previous one; an empty slice removes it. Each component
-    /// costs one 8x8 matrix exponential here and one 6x2 product per step.
+    /// costs one 12x12 matrix exponential here and one 10x2 product per step.
     /// The phasors are the components' values now (`t_0` = [`Plant::time_s`]).
     pub fn set_source_perturbation(
         &mut self,

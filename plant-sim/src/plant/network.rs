@@ -6,12 +6,17 @@
 //!
 //! # Topologies
 //!
-//! Both are carried in the same three alpha-beta state pairs
-//! `x = [i_f; v; i_g]` ([`IDX_I_F`], [`IDX_V`], [`IDX_I_G`]), so the plant's
-//! hot path is one fixed-size product for either. The controller always
-//! measures the converter-side current `i_f` and the voltage of the node it
-//! is connected to, `v_m` (the PCC for the L filter, the filter-capacitor
-//! node for the LCL filter).
+//! All are carried in the same five alpha-beta state pairs
+//! `x = [i_f; v; i_g; v_pcc; i_fg]` ([`IDX_I_F`], [`IDX_V`], [`IDX_I_G`],
+//! [`IDX_V_PCC`], [`IDX_I_FG`]), so the plant's hot path is one fixed-size
+//! product for any; a topology leaves the slots it does not use at zero.
+//! The controller always measures the converter-side current `i_f` and the
+//! voltage of the node it is connected to, `v_m` (the PCC for the L filter,
+//! the filter-capacitor node for the LCL filter). The outputs `y` (same
+//! indices) are the physical `i_f`, `v_m`, the grid current `i_g` into the
+//! source, the PCC voltage `v_pcc` (between the filter and the grid's
+//! `R_g`-`L_g`; for the L filter the same node as `v_m`) and the grid-side
+//! filter current `i_fg` (zero for the L filter).
 //!
 //! **L filter** ([`Topology::L`]): `R_f`-`L_f`, the PCC with the optional
 //! shunt `C_g`, then the grid `R_g`-`L_g` (module docs of
@@ -19,21 +24,38 @@
 //!
 //! **LCL filter** ([`Topology::Lcl`]): `R_f`-`L_f`, the filter capacitor
 //! `C_f` in series with the damping resistor `R_d` to the star point, the
-//! grid-side `R_fg`-`L_fg`, then the grid `R_g`-`L_g` (the grid's `C_g`
-//! must be zero). `v` is the capacitor voltage `v_c`; `i_g` flows through
-//! `L_fg` and `L_g` in series (`L_2 = L_fg + L_g`, `R_2 = R_fg + R_g`):
+//! grid-side `R_fg`-`L_fg`, then the grid as for the L filter: the PCC with
+//! the optional shunt `C_g`, then `R_g`-`L_g`. `v` is the capacitor voltage
+//! `v_c`. Without `C_g`, `i_g` flows through `L_fg` and `L_g` in series
+//! (`L_2 = L_fg + L_g`, `R_2 = R_fg + R_g`) and the PCC voltage is the
+//! inductive divider (N5):
 //!
 //! ```text
 //! (N1)  v_m = v_c + R_d (i_f - i_g)                      (the measured node)
 //! (N2)  L_f di_f/dt = e - R_f i_f - v_m
 //! (N3)  C_f dv_c/dt = i_f - i_g
 //! (N4)  L_2 di_g/dt = v_m - R_2 i_g - v_s
+//! (N5)  v_pcc = (L_g v_m + L_fg v_s)/L_2 + (L_fg R_g - L_g R_fg)/L_2 i_g
 //! ```
 //!
-//! Seen from the measured node, both are a shunt `Y_sh` and a series
-//! branch `Z` to the source: `Y_sh = s C_g`, `Z = R_g + s L_g` (L);
-//! `Y_sh = s C_f / (1 + s R_d C_f)`, `Z = R_2 + s L_2` (LCL). The paper's
-//! virtual admittance applies unchanged with `v = v_m`.
+//! With `C_g` (the paper's grid LC anti-resonance behind the LCL), the
+//! grid-side filter current `i_fg` and the PCC voltage `v_pcc` are states
+//! of their own:
+//!
+//! ```text
+//! (N6)  v_m = v_c + R_d (i_f - i_fg)                     (the measured node)
+//!       L_f  di_f/dt   = e - R_f i_f - v_m                (N2)
+//! (N7)  C_f  dv_c/dt   = i_f - i_fg
+//! (N8)  L_fg di_fg/dt  = v_m - R_fg i_fg - v_pcc
+//! (N9)  C_g  dv_pcc/dt = i_fg - i_g
+//! (N10) L_g  di_g/dt   = v_pcc - R_g i_g - v_s
+//! ```
+//!
+//! Seen from the measured node, each is a shunt `Y_sh` and a series
+//! branch `Z` to the source: `Y_sh = s C_g`, `Z = Z_g = R_g + s L_g` (L);
+//! `Y_sh = s C_f / (1 + s R_d C_f)`, `Z = R_fg + s L_fg + Z_g / (1 + s C_g
+//! Z_g)` (LCL; `R_2 + s L_2` without `C_g`). The paper's virtual admittance
+//! applies unchanged with `v = v_m`.
 
 use core::f64::consts::TAU;
 
@@ -46,18 +68,28 @@ use super::params::{
     GridParams, PlantError,
 };
 
-/// Number of network states `[i_f_alpha, i_f_beta, v_alpha, v_beta, i_g_alpha, i_g_beta]`.
-pub const N_STATES: usize = 6;
+/// Number of network states: the alpha-beta pairs `[i_f, v, i_g, v_pcc, i_fg]`.
+pub const N_STATES: usize = 10;
 /// Index of `i_f_alpha` in the network state (`i_f_beta` follows), A.
 pub const IDX_I_F: usize = 0;
 /// Index of `v_alpha`, the capacitor voltage (`C_g` or `C_f`; `v_beta` follows), V.
 pub const IDX_V: usize = 2;
-/// Index of `i_g_alpha` (`i_g_beta` follows), A.
+/// Index of `i_g_alpha`, the current into the grid source (`i_g_beta` follows), A.
 pub const IDX_I_G: usize = 4;
+/// Index of `v_pcc_alpha`, the PCC capacitor voltage of an LCL filter with
+/// `C_g` (`v_pcc_beta` follows; zero in the other topologies), V. As an
+/// output: the PCC voltage in every topology.
+pub const IDX_V_PCC: usize = 6;
+/// Index of `i_fg_alpha`, the grid-side filter current of an LCL filter
+/// with `C_g` (`i_fg_beta` follows; zero in the other topologies), A. As an
+/// output: the grid-side filter current of any LCL filter.
+pub const IDX_I_FG: usize = 8;
+/// Number of state pairs.
+pub const N_PAIRS: usize = N_STATES / 2;
 
-/// Network state matrix (6x6).
+/// Network state matrix (10x10).
 pub type NetworkMatrix = SMatrix<f64, N_STATES, N_STATES>;
-/// Input matrix of one alpha-beta input (6x2).
+/// Input matrix of one alpha-beta input (10x2).
 pub type InputMatrix = SMatrix<f64, N_STATES, 2>;
 /// Network state vector.
 pub type NetworkState = SVector<f64, N_STATES>;
@@ -116,52 +148,61 @@ impl Topology {
         }
     }
 
-    /// Names of the three state pairs (alpha-beta, or d-q in the
-    /// linearisation), in the order of [`NetworkState`].
-    pub fn state_names(&self) -> [&'static str; 3] {
+    /// Names of the state pairs (alpha-beta, or d-q in the linearisation),
+    /// in the order of [`NetworkState`].
+    pub fn state_names(&self) -> [&'static str; N_PAIRS] {
         match self {
-            Topology::L => ["i_f", "v", "i_g"],
-            Topology::Lcl(_) => ["i_f", "v_c", "i_g"],
+            Topology::L => ["i_f", "v", "i_g", "v_pcc", "i_fg"],
+            Topology::Lcl(_) => ["i_f", "v_c", "i_g", "v_pcc", "i_fg"],
         }
     }
 
     /// [`Topology::state_names`] as the `d`, `q` pairs of the linearisation.
     pub fn dq_state_names(&self) -> [&'static str; N_STATES] {
         match self {
-            Topology::L => ["i_f_d", "i_f_q", "v_d", "v_q", "i_g_d", "i_g_q"],
-            Topology::Lcl(_) => ["i_f_d", "i_f_q", "v_c_d", "v_c_q", "i_g_d", "i_g_q"],
+            Topology::L => [
+                "i_f_d", "i_f_q", "v_d", "v_q", "i_g_d", "i_g_q", "v_pcc_d", "v_pcc_q", "i_fg_d",
+                "i_fg_q",
+            ],
+            Topology::Lcl(_) => [
+                "i_f_d", "i_f_q", "v_c_d", "v_c_q", "i_g_d", "i_g_q", "v_pcc_d", "v_pcc_q",
+                "i_fg_d", "i_fg_q",
+            ],
         }
     }
 
-    /// Checks the topology's own parameters and that the grid's PCC
-    /// capacitance `c_g_f` fits it (the LCL needs `c_g_f == 0`).
-    pub fn validate(&self, c_g_f: f64) -> Result<(), PlantError> {
+    /// Checks the topology's own parameters (any grid, with or without
+    /// its `C_g`, fits either topology).
+    pub fn validate(&self) -> Result<(), PlantError> {
         match self {
             Topology::L => Ok(()),
-            Topology::Lcl(p) => {
-                p.validate()?;
-                if c_g_f != 0.0 {
-                    return Err(PlantError::NotInTopology {
-                        name: "c_g_f",
-                        value: c_g_f,
-                        topology: "lcl",
-                    });
-                }
-                Ok(())
-            }
+            Topology::Lcl(p) => p.validate(),
         }
     }
 
     /// The shunt admittance `Y_sh` and the series impedance `Z` seen from
-    /// the measured node, at the stationary-frame complex frequency `s`
-    /// (rad/s): the complex-vector transfer functions of the module docs.
-    fn shunt_and_series(&self, grid: &GridParams, s: Complex64) -> (Complex64, Complex64) {
+    /// the measured node, and the gain `k` from the source to the series
+    /// branch's Thevenin voltage (`None`: 1; `1/(1 + s C_g Z_g)` for the
+    /// LCL filter with `C_g`), at the stationary-frame complex frequency
+    /// `s` (rad/s): the complex-vector transfer functions of the module docs.
+    fn shunt_and_series(
+        &self,
+        grid: &GridParams,
+        s: Complex64,
+    ) -> (Complex64, Complex64, Option<Complex64>) {
+        let z_g = s * grid.l_g_h + grid.r_g_ohm;
         match self {
-            Topology::L => (s * grid.c_g_f, s * grid.l_g_h + grid.r_g_ohm),
-            Topology::Lcl(p) => (
-                s * p.c_f_f / (s * (p.r_d_ohm * p.c_f_f) + 1.0),
-                s * (p.l_fg_h + grid.l_g_h) + (p.r_fg_ohm + grid.r_g_ohm),
-            ),
+            Topology::L => (s * grid.c_g_f, z_g, None),
+            Topology::Lcl(p) => {
+                let y_sh = s * p.c_f_f / (s * (p.r_d_ohm * p.c_f_f) + 1.0);
+                if grid.c_g_f > 0.0 {
+                    let k = (s * grid.c_g_f * z_g + 1.0).inv();
+                    (y_sh, s * p.l_fg_h + p.r_fg_ohm + z_g * k, Some(k))
+                } else {
+                    let z = s * (p.l_fg_h + grid.l_g_h) + (p.r_fg_ohm + grid.r_g_ohm);
+                    (y_sh, z, None)
+                }
+            }
         }
     }
 
@@ -171,48 +212,62 @@ impl Topology {
     /// `Y_g(s) = Y_sh(s) + 1/Z(s)`. In the dq frame at `omega_1` it is
     /// evaluated at `s + j omega_1`.
     pub fn grid_admittance(&self, grid: &GridParams, s: Complex64) -> Complex64 {
-        let (y_sh, z) = self.shunt_and_series(grid, s);
+        let (y_sh, z, _) = self.shunt_and_series(grid, s);
         y_sh + z.inv()
     }
 
     /// The steady-state closure at the measured node at `omega_rad_s`:
-    /// `(1/Z, Y_sh)`, so that `i_f = (1/Z + Y_sh) v_m - v_s / Z`.
-    pub fn closure(&self, grid: &GridParams, omega_rad_s: f64) -> (Complex64, Complex64) {
-        let (y_sh, z) = self.shunt_and_series(grid, J * omega_rad_s);
-        (z.inv(), y_sh)
+    /// `(1/Z, Y_sh, k/Z)`, so that `i_f = (1/Z + Y_sh) v_m - (k/Z) v_s`
+    /// (`k/Z = 1/Z` but for the LCL filter with `C_g`).
+    pub fn closure(
+        &self,
+        grid: &GridParams,
+        omega_rad_s: f64,
+    ) -> (Complex64, Complex64, Complex64) {
+        let (y_sh, z, k) = self.shunt_and_series(grid, J * omega_rad_s);
+        let y = z.inv();
+        (y, y_sh, k.map_or(y, |k| k * y))
     }
 
     /// The converter voltage phasor that draws no converter current from a
     /// source phasor `v_s` at `omega_rad_s`: the measured node's open-circuit
-    /// voltage, `v_s / (1 + Z Y_sh)`.
+    /// voltage, `k v_s / (1 + Z Y_sh)`.
     pub fn open_circuit_voltage(
         &self,
         grid: &GridParams,
         v_s: Complex64,
         omega_rad_s: f64,
     ) -> Complex64 {
-        let (y_sh, z) = self.shunt_and_series(grid, J * omega_rad_s);
-        v_s / (Complex64::new(1.0, 0.0) + z * y_sh)
+        let (y_sh, z, k) = self.shunt_and_series(grid, J * omega_rad_s);
+        let v = v_s / (Complex64::new(1.0, 0.0) + z * y_sh);
+        k.map_or(v, |k| k * v)
     }
 
     /// The state pairs (complex, in a frame rotating at `omega_rad_s`) in the
     /// steady state with measured-node voltage `v_m` and converter current
-    /// `i_f`. The L filter without `C_g` keeps its `v` slot at zero.
+    /// `i_f`, in the order of [`NetworkState`]. Slots a topology does not
+    /// use are zero (the L filter without `C_g` also its `v` slot).
     pub fn steady_state_pairs(
         &self,
         grid: &GridParams,
         v_m: Complex64,
         i_f: Complex64,
         omega_rad_s: f64,
-    ) -> [Complex64; 3] {
+    ) -> [Complex64; N_PAIRS] {
+        let zero = Complex64::new(0.0, 0.0);
+        let jwc = |c: f64| J * (omega_rad_s * c);
         match self {
-            Topology::L if grid.c_g_f > 0.0 => {
-                [i_f, v_m, i_f - J * (omega_rad_s * grid.c_g_f) * v_m]
-            }
-            Topology::L => [i_f, Complex64::new(0.0, 0.0), i_f],
+            Topology::L if grid.c_g_f > 0.0 => [i_f, v_m, i_f - jwc(grid.c_g_f) * v_m, zero, zero],
+            Topology::L => [i_f, zero, i_f, zero, zero],
             Topology::Lcl(p) => {
-                let v_c = v_m / (J * (omega_rad_s * p.r_d_ohm * p.c_f_f) + 1.0);
-                [i_f, v_c, i_f - J * (omega_rad_s * p.c_f_f) * v_c]
+                let v_c = v_m / (jwc(p.r_d_ohm * p.c_f_f) + 1.0);
+                let i_fg = i_f - jwc(p.c_f_f) * v_c;
+                if grid.c_g_f > 0.0 {
+                    let v_pcc = v_m - (J * (omega_rad_s * p.l_fg_h) + p.r_fg_ohm) * i_fg;
+                    [i_f, v_c, i_fg - jwc(grid.c_g_f) * v_pcc, v_pcc, i_fg]
+                } else {
+                    [i_f, v_c, i_fg, zero, zero]
+                }
             }
         }
     }
@@ -230,7 +285,7 @@ pub struct Network {
     pub l_g_h: f64,
     /// Grid resistance `R_g`, ohm.
     pub r_g_ohm: f64,
-    /// PCC capacitance `C_g`, F (0 = none; must be 0 with the LCL).
+    /// PCC capacitance `C_g`, F (0 = none).
     pub c_g_f: f64,
 }
 
@@ -238,21 +293,25 @@ pub struct Network {
 ///
 /// ```text
 /// dx/dt = A x + B_e e + B_s v_s
-///     y = C x + D_e e + D_s v_s,     x = [i_f; v; i_g],  y = [i_f; v_m; i_g]   (alpha-beta pairs)
+///     y = C x + D_e e + D_s v_s,     x = [i_f; v; i_g; v_pcc; i_fg],  y = [i_f; v_m; i_g; v_pcc; i_fg]
 /// ```
 ///
-/// with the converter voltage `e` and the source voltage `v_s` (V, alpha-beta)
-/// as inputs and `y` the physical converter current, measured-node voltage
-/// and grid current. With a capacitor (L filter) this is (P1)-(P3),
-/// `C = I`, `D = 0`; the LCL filter is (N1)-(N4), `C` carrying the damping
-/// resistor's drop.
+/// (alpha-beta pairs) with the converter voltage `e` and the source voltage
+/// `v_s` (V, alpha-beta) as inputs and `y` the physical converter current,
+/// measured-node voltage, grid current, PCC voltage and grid-side filter
+/// current. With a capacitor (L filter) this is (P1)-(P3), `C` the identity
+/// on the states used and `y_v_pcc = y_v`; the LCL filter is (N1)-(N5)
+/// without `C_g` and (N2), (N6)-(N10) with it, `C` carrying the damping
+/// resistor's drop (and without `C_g` the divider (N5), with its `D_s`).
+/// A slot a topology does not use has zero rows and columns in `A` and
+/// stays at zero.
 ///
 /// The L filter without capacitor keeps the same layout as an embedding of
 /// (P4) (`lumped`): the `i_f` rows are (P4), the `i_g` rows copy them (so
 /// `i_g` stays equal to `i_f` when started equal), the `v` rows are zero,
-/// and the output maps `y_i_f = y_i_g = x_i_f` and `y_v` = (P5). The extra
-/// states are uncontrollable or unobservable modes at `s = 0` and do not
-/// appear in any transfer function `C (sI - A)^-1 B + D`.
+/// and the output maps `y_i_f = y_i_g = x_i_f` and `y_v = y_v_pcc` = (P5).
+/// The extra states are uncontrollable or unobservable modes at `s = 0`
+/// and do not appear in any transfer function `C (sI - A)^-1 B + D`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ContinuousModel {
     /// State matrix, 1/s.
@@ -265,7 +324,8 @@ pub struct ContinuousModel {
     pub c: NetworkMatrix,
     /// Converter-voltage feedthrough (non-zero only when `lumped`).
     pub d_e: InputMatrix,
-    /// Source-voltage feedthrough (non-zero only when `lumped`).
+    /// Source-voltage feedthrough (non-zero only for an algebraic PCC
+    /// voltage: `lumped`, or the LCL filter without `C_g`).
     pub d_s: InputMatrix,
     /// The L filter without `C_g`: one current through both inductors, the
     /// `i_g` slot a copy of `i_f`, the `v` slot zero.
@@ -293,7 +353,7 @@ impl Network {
         c_g_f: f64,
     ) -> Result<Self, PlantError> {
         check_impedance(l_g_h, r_g_ohm, c_g_f)?;
-        topology.validate(c_g_f)?;
+        topology.validate()?;
         Ok(Self {
             filter,
             topology,
@@ -303,7 +363,7 @@ impl Network {
         })
     }
 
-    /// The continuous-time model: (P1)-(P5) or (N1)-(N4).
+    /// The continuous-time model: (P1)-(P5), (N1)-(N5) or (N2), (N6)-(N10).
     pub fn model(&self) -> ContinuousModel {
         let (l_f, r_f) = (self.filter.l_f_h, self.filter.r_f_ohm);
         let (l_g, r_g, c_g_f) = (self.l_g_h, self.r_g_ohm, self.c_g_f);
@@ -318,6 +378,7 @@ impl Network {
         };
         for ax in 0..2 {
             let (f, v, g) = (IDX_I_F + ax, IDX_V + ax, IDX_I_G + ax);
+            let (p, q) = (IDX_V_PCC + ax, IDX_I_FG + ax);
             match self.topology {
                 Topology::L if !m.lumped => {
                     // (P1)
@@ -334,6 +395,7 @@ impl Network {
                     m.c[(f, f)] = 1.0;
                     m.c[(v, v)] = 1.0;
                     m.c[(g, g)] = 1.0;
+                    m.c[(p, v)] = 1.0;
                 }
                 Topology::L => {
                     let l = l_f + l_g;
@@ -345,14 +407,16 @@ impl Network {
                     }
                     m.c[(f, f)] = 1.0;
                     m.c[(g, f)] = 1.0;
-                    // (P5)
-                    m.c[(v, f)] = (l_f * r_g - l_g * r_f) / l;
-                    m.d_e[(v, ax)] = l_g / l;
-                    m.d_s[(v, ax)] = l_f / l;
+                    // (P5), the measured node and the PCC alike.
+                    for row in [v, p] {
+                        m.c[(row, f)] = (l_f * r_g - l_g * r_f) / l;
+                        m.d_e[(row, ax)] = l_g / l;
+                        m.d_s[(row, ax)] = l_f / l;
+                    }
                 }
-                Topology::Lcl(p) => {
-                    let (r_d, c_f) = (p.r_d_ohm, p.c_f_f);
-                    let (l_2, r_2) = (p.l_fg_h + l_g, p.r_fg_ohm + r_g);
+                Topology::Lcl(lcl) if c_g_f == 0.0 => {
+                    let (r_d, c_f) = (lcl.r_d_ohm, lcl.c_f_f);
+                    let (l_2, r_2) = (lcl.l_fg_h + l_g, lcl.r_fg_ohm + r_g);
                     // (N2) with (N1)
                     m.a[(f, f)] = -(r_f + r_d) / l_f;
                     m.a[(f, v)] = -1.0 / l_f;
@@ -372,6 +436,45 @@ impl Network {
                     m.c[(v, v)] = 1.0;
                     m.c[(v, g)] = -r_d;
                     m.c[(g, g)] = 1.0;
+                    m.c[(q, g)] = 1.0;
+                    // (N5) with (N1)
+                    let k = l_g / l_2;
+                    m.c[(p, f)] = k * r_d;
+                    m.c[(p, v)] = k;
+                    m.c[(p, g)] = (lcl.l_fg_h * r_g - l_g * lcl.r_fg_ohm) / l_2 - k * r_d;
+                    m.d_s[(p, ax)] = lcl.l_fg_h / l_2;
+                }
+                Topology::Lcl(lcl) => {
+                    let (r_d, c_f) = (lcl.r_d_ohm, lcl.c_f_f);
+                    let (l_fg, r_fg) = (lcl.l_fg_h, lcl.r_fg_ohm);
+                    // (N2) with (N6)
+                    m.a[(f, f)] = -(r_f + r_d) / l_f;
+                    m.a[(f, v)] = -1.0 / l_f;
+                    m.a[(f, q)] = r_d / l_f;
+                    m.b_e[(f, ax)] = 1.0 / l_f;
+                    // (N7)
+                    m.a[(v, f)] = 1.0 / c_f;
+                    m.a[(v, q)] = -1.0 / c_f;
+                    // (N8) with (N6)
+                    m.a[(q, f)] = r_d / l_fg;
+                    m.a[(q, v)] = 1.0 / l_fg;
+                    m.a[(q, q)] = -(r_d + r_fg) / l_fg;
+                    m.a[(q, p)] = -1.0 / l_fg;
+                    // (N9)
+                    m.a[(p, q)] = 1.0 / c_g_f;
+                    m.a[(p, g)] = -1.0 / c_g_f;
+                    // (N10)
+                    m.a[(g, p)] = 1.0 / l_g;
+                    m.a[(g, g)] = -r_g / l_g;
+                    m.b_s[(g, ax)] = -1.0 / l_g;
+                    m.c[(f, f)] = 1.0;
+                    // (N6)
+                    m.c[(v, f)] = r_d;
+                    m.c[(v, v)] = 1.0;
+                    m.c[(v, q)] = -r_d;
+                    m.c[(g, g)] = 1.0;
+                    m.c[(p, p)] = 1.0;
+                    m.c[(q, q)] = 1.0;
                 }
             }
         }
@@ -389,31 +492,59 @@ impl Network {
         }
     }
 
+    /// Whether the grid's `C_g` separates two inductor currents (the L
+    /// filter's `i_f`, `i_g`; the LCL filter's `i_fg`, `i_g`): the slots of
+    /// the current entering the PCC and of its voltage.
+    fn pcc_slots(&self) -> Option<(usize, usize)> {
+        match self.topology {
+            _ if self.c_g_f == 0.0 => None,
+            Topology::L => Some((IDX_I_F, IDX_V)),
+            Topology::Lcl(_) => Some((IDX_I_FG, IDX_V_PCC)),
+        }
+    }
+
+    /// The inductance in series with `L_g` when there is no `C_g` (`L_f`,
+    /// or the LCL filter's `L_fg`), H.
+    fn inductance_before_pcc(&self) -> f64 {
+        match self.topology {
+            Topology::L => self.filter.l_f_h,
+            Topology::Lcl(p) => p.l_fg_h,
+        }
+    }
+
     /// Carries the state `x` (of `self`) into the network `next` (same
     /// filter and topology, another grid impedance) across the event, given
-    /// the measured-node voltage `v_m_ab` just before it.
+    /// the PCC voltage `v_pcc_ab` just before it.
     ///
-    /// Inductor currents are kept. Removing the L filter's `C_g` forces
-    /// `i_f = i_g`; the impulsive PCC voltage this takes conserves the flux
-    /// linkage, `i = (L_f i_f + L_g i_g)/(L_f + L_g)` (new `L_g`). Adding it
-    /// connects it precharged to the PCC voltage just before the event, so
-    /// the PCC voltage is continuous; an uncharged connection would be an
-    /// inrush impulse the averaged model does not represent. A capacitor
-    /// voltage stays as it is when the capacitor remains (always for the
-    /// LCL's `C_f`).
-    pub fn carry_state(&self, next: &Network, x: &mut NetworkState, v_m_ab: [f64; 2]) {
-        let (before, after) = (self.model().lumped, next.model().lumped);
-        let l_f = self.filter.l_f_h;
-        for (ax, v_m) in v_m_ab.into_iter().enumerate() {
-            let (f, v, g) = (IDX_I_F + ax, IDX_V + ax, IDX_I_G + ax);
+    /// Inductor currents are kept. Removing `C_g` forces the currents on
+    /// either side of the PCC to be equal (`i_f = i_g` for the L filter,
+    /// `i_fg = i_g` for the LCL); the impulsive PCC voltage this takes
+    /// conserves the flux linkage, `i = (L_1 i_1 + L_g i_g)/(L_1 + L_g)`
+    /// (`L_1` = `L_f` or `L_fg`, new `L_g`). Adding it connects it
+    /// precharged to the PCC voltage just before the event, so the PCC
+    /// voltage is continuous; an uncharged connection would be an inrush
+    /// impulse the averaged model does not represent. A capacitor voltage
+    /// stays as it is when the capacitor remains (always for the LCL's
+    /// `C_f`).
+    pub fn carry_state(&self, next: &Network, x: &mut NetworkState, v_pcc_ab: [f64; 2]) {
+        let l_1 = self.inductance_before_pcc();
+        let (before, after) = (self.pcc_slots(), next.pcc_slots());
+        for (ax, v_pcc) in v_pcc_ab.into_iter().enumerate() {
+            let g = IDX_I_G + ax;
             match (before, after) {
-                (false, true) => {
-                    let i = (l_f * x[f] + next.l_g_h * x[g]) / (l_f + next.l_g_h);
-                    x[f] = i;
+                (Some((i_1, v)), None) => {
+                    let (i_1, v) = (i_1 + ax, v + ax);
+                    let i = (l_1 * x[i_1] + next.l_g_h * x[g]) / (l_1 + next.l_g_h);
+                    // The lumped L filter carries its one current in both
+                    // slots; the LCL without `C_g` in `i_g` only.
+                    x[i_1] = if self.topology == Topology::L { i } else { 0.0 };
                     x[g] = i;
                     x[v] = 0.0;
                 }
-                (true, false) => x[v] = v_m,
+                (None, Some((i_1, v))) => {
+                    x[i_1 + ax] = x[g];
+                    x[v + ax] = v_pcc;
+                }
                 _ => {}
             }
         }

@@ -141,6 +141,11 @@ pub struct PlantMeasurements {
     pub i_g_abc_a: [f64; 3],
     /// Grid source voltage `v_s`, V.
     pub v_g_abc_v: [f64; 3],
+    /// PCC voltage, between the filter and the grid's `R_g`-`L_g`, V: the
+    /// same node as `v_abc_v` for the L filter, the grid side of `L_fg`
+    /// for the LCL filter. Ideal (the sensor model acts on the
+    /// controller's channels only).
+    pub v_pcc_abc_v: [f64; 3],
 }
 
 // ---------------------------------------------------------------------------

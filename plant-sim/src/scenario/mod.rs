@@ -256,12 +256,8 @@ fn resolve(
 
     let sensors = sensor_model(path, spec.sensors.unwrap_or_default())?;
     let topology = spec.network;
-    if let Err(e) = topology.validate(grid.c_g_f) {
-        let field = match e {
-            crate::plant::PlantError::NotInTopology { name: "c_g_f", .. } => "grid.c_g_f",
-            _ => "network",
-        };
-        return Err(ScenarioError::invalid(path, field, e.to_string()));
+    if let Err(e) = topology.validate() {
+        return Err(ScenarioError::invalid(path, "network", e.to_string()));
     }
 
     // Events.

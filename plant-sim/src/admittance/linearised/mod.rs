@@ -70,7 +70,7 @@
 use super::closed_loop::{LoopError, LoopSetup};
 use super::{Admittance, OperatingPoint};
 use crate::engine::Engine;
-use crate::plant::{ContinuousModel, GridParams, NetworkState, Topology, IDX_V, N_STATES};
+use crate::plant::{ContinuousModel, GridParams, NetworkState, Topology, IDX_V, N_PAIRS, N_STATES};
 use crate::scenario::Scenario;
 use gfm_firmware::state_vector::{Quantity, StateVector};
 use gfm_firmware::{
@@ -89,21 +89,21 @@ use state::{read_state, write_state, Layout};
 /// The engine's own states before the controller's: the network, the
 /// converter voltage queued for the coming period and the one held over the
 /// last.
-const N_ENGINE: usize = 10;
+const N_ENGINE: usize = N_STATES + 4;
 /// Number of states of the full (unpruned) map: the engine's, then every
 /// number of [`ControllerState`] in the order its [`StateVector`] visits.
 pub const N_FULL: usize = N_ENGINE + <ControllerState<f64> as StateVector<f64>>::LEN;
 
 // Layout of the engine's states (dq pairs as consecutive `d`, `q`).
-const NET: usize = 0; // 6: i_f, v, i_g
-const E_NEXT: usize = 6; // 2
-const E_HELD: usize = 8; // 2
+const NET: usize = 0; // N_STATES: i_f, v, i_g, v_pcc, i_fg
+const E_NEXT: usize = N_STATES; // 2
+const E_HELD: usize = N_STATES + 2; // 2
 /// The controller's states start here.
 const CTRL: usize = N_ENGINE;
 
 const ENGINE_NAMES: [&str; N_ENGINE] = [
-    "i_f_d", "i_f_q", "v_d", "v_q", "i_g_d", "i_g_q", "e_next_d", "e_next_q", "e_held_d",
-    "e_held_q",
+    "i_f_d", "i_f_q", "v_d", "v_q", "i_g_d", "i_g_q", "v_pcc_d", "v_pcc_q", "i_fg_d", "i_fg_q",
+    "e_next_d", "e_next_q", "e_held_d", "e_held_q",
 ];
 
 type Full = [f64; N_FULL];
@@ -231,9 +231,10 @@ pub struct Linearised {
 fn scales(design: &Design<f64>, x: &Full) -> Full {
     let (v, i) = (design.bases.v_peak_v, design.bases.i_peak_a);
     let mut s = [1.0; N_FULL];
-    s[NET..NET + 2].fill(i);
-    s[NET + 2..NET + 4].fill(v);
-    s[NET + 4..NET + 6].fill(i);
+    // Currents and voltages alternate: i_f, v, i_g, v_pcc, i_fg.
+    for (k, pair) in s[NET..NET + N_STATES].chunks_mut(2).enumerate() {
+        pair.fill(if k % 2 == 0 { i } else { v });
+    }
     s[E_NEXT..E_HELD + 2].fill(v);
     for (e, q) in s.iter_mut().zip(&Layout::get().quantities) {
         if let Some(q) = q {
@@ -292,7 +293,7 @@ impl<T: Real> Map<T> {
     fn write(&self, e: &mut Engine<T>, x: &Full) {
         let r = Complex64::from_polar(1.0, self.frame(e));
         let mut net = NetworkState::zeros();
-        for m in 0..3 {
+        for m in 0..N_PAIRS {
             let z = pair(x, NET + 2 * m) * r;
             net[2 * m] = z.re;
             net[2 * m + 1] = z.im;
@@ -309,7 +310,7 @@ impl<T: Real> Map<T> {
         let r = Complex64::from_polar(1.0, -self.frame(e));
         let mut x = [0.0; N_FULL];
         let net = e.plant().network_state();
-        for m in 0..3 {
+        for m in 0..N_PAIRS {
             set_pair(
                 &mut x,
                 NET + 2 * m,
@@ -528,7 +529,7 @@ impl Linearised {
                 let d = x[theta];
                 map.delta_0 += d;
                 let rot = Complex64::from_polar(1.0, -d);
-                for at in [NET, NET + 2, NET + 4, E_NEXT, E_HELD] {
+                for at in (NET..E_HELD + 2).step_by(2) {
                     let z = pair(&x, at) * rot;
                     set_pair(&mut x, at, z);
                 }

@@ -5,14 +5,14 @@
 use super::*;
 
 impl Linearised {
-    /// `B_u(s)` of the module docs (6 x 2, network rows, alpha-beta pairs
+    /// `B_u(s)` of the module docs (10 x 2, network rows, alpha-beta pairs
     /// of the grid frame), for a source perturbation `U e^{s t}`.
     pub(super) fn source_input(&self, s: Complex64) -> SMatrix<Complex64, N_STATES, 2> {
         let t = self.ts_s;
         let w1 = self.omega_1_rad_s;
         let j = Complex64::new(0.0, 1.0);
         let m = |lambda: Complex64| {
-            let mut f = SMatrix::<Complex64, 8, 8>::zeros();
+            let mut f = SMatrix::<Complex64, { N_STATES + 2 }, { N_STATES + 2 }>::zeros();
             for r in 0..N_STATES {
                 for c in 0..N_STATES {
                     f[(r, c)] = Complex64::new(self.model.a[(r, c)] * t, 0.0);
@@ -21,8 +21,8 @@ impl Linearised {
                     f[(r, N_STATES + c)] = Complex64::new(self.model.b_s[(r, c)] * t, 0.0);
                 }
             }
-            f[(6, 6)] = lambda * t;
-            f[(7, 7)] = lambda * t;
+            f[(N_STATES, N_STATES)] = lambda * t;
+            f[(N_STATES + 1, N_STATES + 1)] = lambda * t;
             f.exp().fixed_view::<N_STATES, 2>(0, N_STATES).into_owned()
         };
         let half = Complex64::new(0.5, 0.0);

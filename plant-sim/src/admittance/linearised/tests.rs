@@ -66,7 +66,7 @@ fn source_input_equals_the_plant_perturbation_response_over_one_period() {
                         .map(|r| bu[(r, col)].norm())
                         .fold(0.0, f64::max)
                         * a;
-                    for m in 0..3 {
+                    for m in 0..N_PAIRS {
                         let got = Complex64::new(x[2 * m], x[2 * m + 1]) * rot;
                         let (d, q) = (bu[(2 * m, col)] * a, bu[(2 * m + 1, col)] * a);
                         let want = if part == 0 {

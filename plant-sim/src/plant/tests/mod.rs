@@ -98,10 +98,11 @@ fn rk4(
 }
 
 /// Largest error relative to the largest reference value, per physical
-/// quantity (i_f, v, i_g pairs), over a trajectory.
-fn relative_errors(got: &[NetworkState], want: &[NetworkState]) -> [f64; 3] {
-    let mut out = [0.0; 3];
-    for (q, idx) in [IDX_I_F, IDX_V, IDX_I_G].into_iter().enumerate() {
+/// quantity (the state pairs i_f, v, i_g, v_pcc, i_fg), over a trajectory
+/// (a pair that stays zero in the reference: its absolute error).
+fn relative_errors(got: &[NetworkState], want: &[NetworkState]) -> [f64; N_PAIRS] {
+    let mut out = [0.0; N_PAIRS];
+    for (q, idx) in (0..N_STATES).step_by(2).enumerate() {
         let (mut err, mut scale) = (0.0f64, 0.0f64);
         for (g, w) in got.iter().zip(want) {
             for r in idx..idx + 2 {
@@ -134,7 +135,12 @@ fn arbitrary_e(v_peak: f64) -> impl Fn(f64) -> Vector2<f64> {
     }
 }
 
-fn exact_step_vs_rk4(filter: FilterParams, grid: GridParams, ts_s: f64, n: usize) -> [f64; 3] {
+fn exact_step_vs_rk4(
+    filter: FilterParams,
+    grid: GridParams,
+    ts_s: f64,
+    n: usize,
+) -> [f64; N_PAIRS] {
     let plant = Plant::new(filter, grid, ts_s).unwrap();
     let model = continuous_model(&filter, &grid).unwrap();
     assert_eq!(&model, plant.model());
@@ -143,7 +149,7 @@ fn exact_step_vs_rk4(filter: FilterParams, grid: GridParams, ts_s: f64, n: usize
 
 /// `n` exact steps of `plant` from rest against an RK4 of its continuous
 /// model with `n_sub` steps per period.
-fn plant_vs_rk4(mut plant: Plant, n: usize, n_sub: usize) -> [f64; 3] {
+fn plant_vs_rk4(mut plant: Plant, n: usize, n_sub: usize) -> [f64; N_PAIRS] {
     let (grid, ts_s) = (*plant.grid(), plant.ts_s());
     let e = arbitrary_e(PEAK_PER_LL_RMS * grid.v_ll_rms_v);
     let mut got = vec![network(&plant)];
@@ -192,7 +198,9 @@ fn exact_step_matches_fine_rk4_on_the_lab_grid() {
 fn continuous_model_is_kirchhoffs_laws() {
     let (filter, grid) = (table_i_filter(), table_i_grid(TABLE_I_C_G_F));
     let m = continuous_model(&filter, &grid).unwrap();
-    let x = NetworkState::from_column_slice(&[310.0, -95.0, 3.1e5, 1.2e5, 280.0, -60.0]);
+    let x = NetworkState::from_column_slice(&[
+        310.0, -95.0, 3.1e5, 1.2e5, 280.0, -60.0, 0.0, 0.0, 0.0, 0.0,
+    ]);
     let (e, v_s) = (Vector2::new(3.3e5, -2.0e4), Vector2::new(3.2e5, 1.0e4));
     let dx = m.a * x + m.b_e * e + m.b_s * v_s;
     for ax in 0..2 {
@@ -253,10 +261,11 @@ fn respond(z: &SMatrix<Complex64, N_STATES, 2>, col: usize, w: Vector2<f64>) -> 
 }
 
 fn energy_norm(x: &NetworkState, filter: &FilterParams, grid: &GridParams) -> f64 {
+    // The L filter's: the v_pcc and i_fg slots are unused.
     let w = if grid.c_g_f > 0.0 {
-        [filter.l_f_h, grid.c_g_f, grid.l_g_h]
+        [filter.l_f_h, grid.c_g_f, grid.l_g_h, 0.0, 0.0]
     } else {
-        [filter.l_f_h + grid.l_g_h, 0.0, 0.0]
+        [filter.l_f_h + grid.l_g_h, 0.0, 0.0, 0.0, 0.0]
     };
     (0..N_STATES)
         .map(|r| w[r / 2] * x[r] * x[r])
