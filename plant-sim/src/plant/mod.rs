@@ -165,7 +165,7 @@ use discrete::{discretise_source, Discretisation, FrequencyRamp, SourceMap, Sour
 pub use discrete::{rotating_input_response, RotatingComponent};
 pub use network::{
     phasor_gains, ContinuousModel, InputMatrix, LclParams, Network, NetworkMatrix, NetworkState,
-    Topology, IDX_I_F, IDX_I_FG, IDX_I_G, IDX_V, IDX_V_PCC, N_PAIRS, N_STATES,
+    Topology, IDX_I_F, IDX_I_FG, IDX_I_G, IDX_V, IDX_V_PCC, N_PAIRS, N_STATES, VOLTAGE_PAIRS,
 };
 pub use numerics::expm;
 use numerics::{clarke, inverse_clarke, rotation, wrap_angle};

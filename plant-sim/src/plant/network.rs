@@ -86,6 +86,9 @@ pub const IDX_V_PCC: usize = 6;
 pub const IDX_I_FG: usize = 8;
 /// Number of state pairs.
 pub const N_PAIRS: usize = N_STATES / 2;
+/// Which state pairs are voltages (the others are currents), in the order
+/// of [`NetworkState`].
+pub const VOLTAGE_PAIRS: [bool; N_PAIRS] = [false, true, false, true, false];
 
 /// Network state matrix (10x10).
 pub type NetworkMatrix = SMatrix<f64, N_STATES, N_STATES>;

@@ -36,6 +36,7 @@ mod converter;
 mod error;
 mod events;
 mod layers;
+mod network;
 pub mod overrides;
 pub mod plausible;
 mod spec;
@@ -255,10 +256,7 @@ fn resolve(
     }
 
     let sensors = sensor_model(path, spec.sensors.unwrap_or_default())?;
-    let topology = spec.network;
-    if let Err(e) = topology.validate() {
-        return Err(ScenarioError::invalid(path, "network", e.to_string()));
-    }
+    let topology = network::resolve_network(&spec.network, path, &design)?;
 
     // Events.
     let mut events = Vec::with_capacity(spec.events.len());
@@ -400,6 +398,34 @@ fn check_references(
         })
 }
 
+/// How a quantity that has two fields (`c_g_f` or `c_g_pu`) was given.
+enum OneWay {
+    /// In its SI field.
+    Si(f64),
+    /// In its other field (per unit, a ratio).
+    Alternative(f64),
+    /// Not at all.
+    Neither,
+}
+
+/// The quantity of the fields `si` and `alternative` (name, value as
+/// written); both given is refused, naming the alternative.
+fn one_way(
+    si: (&str, Option<f64>),
+    alternative: (&str, Option<f64>),
+    err: &dyn Fn(&str, String) -> ScenarioError,
+) -> Result<OneWay, ScenarioError> {
+    match (si.1, alternative.1) {
+        (Some(_), Some(_)) => Err(err(
+            alternative.0,
+            format!("give `{}` or `{}`, not both", si.0, alternative.0),
+        )),
+        (Some(x), None) => Ok(OneWay::Si(x)),
+        (None, Some(x)) => Ok(OneWay::Alternative(x)),
+        (None, None) => Ok(OneWay::Neither),
+    }
+}
+
 /// `(l_g_h, r_g_ohm, c_g_f)` from `spec`, with unspecified quantities taken
 /// from `present` (events) or refused (grid file; `C_g` defaults to none).
 fn resolve_impedance(
@@ -423,21 +449,18 @@ fn resolve_impedance(
             Err(err(field, format!("{v}: must be finite and not negative")))
         }
     };
-    let both = |a: &str, b: &str| err(b, format!("give `{a}` or `{b}`, not both"));
-    let l = match (spec.l_g_h, spec.scr) {
-        (Some(_), Some(_)) => return Err(both("l_g_h", "scr")),
-        (Some(l), None) => l,
-        (None, Some(scr)) => z_base / positive("scr", scr)? / omega,
-        (None, None) => match present {
+    let l = match one_way(("l_g_h", spec.l_g_h), ("scr", spec.scr), err)? {
+        OneWay::Si(l) => l,
+        OneWay::Alternative(scr) => z_base / positive("scr", scr)? / omega,
+        OneWay::Neither => match present {
             Some(p) => p.0,
             None => return Err(err("l_g_h", "missing: give `l_g_h` [H] or `scr`".into())),
         },
     };
-    let r = match (spec.r_g_ohm, spec.r_over_x) {
-        (Some(_), Some(_)) => return Err(both("r_g_ohm", "r_over_x")),
-        (Some(r), None) => r,
-        (None, Some(k)) => non_negative("r_over_x", k)? * omega * l,
-        (None, None) => match present {
+    let r = match one_way(("r_g_ohm", spec.r_g_ohm), ("r_over_x", spec.r_over_x), err)? {
+        OneWay::Si(r) => r,
+        OneWay::Alternative(k) => non_negative("r_over_x", k)? * omega * l,
+        OneWay::Neither => match present {
             Some(p) => p.1,
             None => {
                 return Err(err(
@@ -447,11 +470,10 @@ fn resolve_impedance(
             }
         },
     };
-    let c = match (spec.c_g_f, spec.c_g_pu) {
-        (Some(_), Some(_)) => return Err(both("c_g_f", "c_g_pu")),
-        (Some(c), None) => c,
-        (None, Some(b)) => non_negative("c_g_pu", b)? / (omega * z_base),
-        (None, None) => present.map_or(0.0, |p| p.2),
+    let c = match one_way(("c_g_f", spec.c_g_f), ("c_g_pu", spec.c_g_pu), err)? {
+        OneWay::Si(c) => c,
+        OneWay::Alternative(b) => non_negative("c_g_pu", b)? / (omega * z_base),
+        OneWay::Neither => present.map_or(0.0, |p| p.2),
     };
     Ok((l, r, c))
 }

@@ -28,11 +28,15 @@ use toml::{Table, Value};
 
 /// Fields that give the same quantity in two units: setting one removes
 /// the other.
-const ALTERNATIVES: [(&str, &str); 4] = [
+const ALTERNATIVES: [(&str, &str); 8] = [
     ("l_g_h", "scr"),
     ("r_g_ohm", "r_over_x"),
     ("c_g_f", "c_g_pu"),
     ("v_grid_pu", "v_grid_ll_rms_v"),
+    ("c_f_f", "c_f_pu"),
+    ("r_d_ohm", "r_d_pu"),
+    ("l_fg_h", "l_fg_pu"),
+    ("r_fg_ohm", "r_fg_pu"),
 ];
 
 /// The other unit of `field`, if it has one.

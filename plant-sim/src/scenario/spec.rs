@@ -7,7 +7,6 @@
 use serde::de::{self, Deserializer, MapAccess, Visitor};
 use serde::Deserialize;
 
-use crate::plant::Topology;
 use std::fmt;
 
 /// `f_ff_hz` as written: a number (`0` = no feedforward), or `inf`
@@ -315,6 +314,35 @@ impl EventSpec {
     }
 }
 
+/// `topology` in `[network]`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TopologyName {
+    /// The L filter (the grid's `C_g` at the PCC).
+    #[default]
+    L,
+    /// The LCL filter.
+    Lcl,
+}
+
+/// `[network]`: the topology and, for the LCL filter, each quantity in SI
+/// or in per unit on the converter's bases (`c_f_pu = omega_base C_f
+/// Z_base`, `r_d_pu = R_d / Z_base`, `l_fg_pu = omega_base L_fg / Z_base`,
+/// `r_fg_pu = R_fg / Z_base`), one way each.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NetworkSpec {
+    pub topology: Option<TopologyName>,
+    pub c_f_f: Option<f64>,
+    pub c_f_pu: Option<f64>,
+    pub r_d_ohm: Option<f64>,
+    pub r_d_pu: Option<f64>,
+    pub l_fg_h: Option<f64>,
+    pub l_fg_pu: Option<f64>,
+    pub r_fg_ohm: Option<f64>,
+    pub r_fg_pu: Option<f64>,
+}
+
 /// A scenario file (`params/scenarios/*.toml`).
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -325,7 +353,7 @@ pub struct ScenarioSpec {
     /// The network between the converter-side inductor and the grid
     /// (`[network]`, `topology = "l"` (default) or `"lcl"` with its fields).
     #[serde(default)]
-    pub network: Topology,
+    pub network: NetworkSpec,
     pub run: RunSpec,
     pub operating_point: OperatingPointSpec,
     pub analysis: AnalysisSpec,

@@ -679,3 +679,104 @@ fn dc_link_sensor_and_restart_events_resolve_to_their_actions() {
         assert_eq!(Channel::from_name(c.name()), Some(c));
     }
 }
+
+/// `GOOD` with an LCL `[network]` table of `fields`.
+fn with_network(fields: &str) -> String {
+    GOOD.replace(
+        "[run]",
+        &format!("[network]\ntopology = \"lcl\"\n{fields}\n\n[run]"),
+    )
+}
+
+const LCL_SI: &str = "c_f_f = 0.0995e-6\nr_d_ohm = 50.0\nl_fg_h = 0.2546\nr_fg_ohm = 8.0";
+
+#[test]
+fn lcl_fields_in_per_unit_give_the_si_values() {
+    let si = load("lcl-si", &with_network(LCL_SI)).unwrap();
+    let pu = load(
+        "lcl-pu",
+        &with_network("c_f_pu = 0.05\nr_d_pu = 0.03125\nl_fg_pu = 0.05\nr_fg_pu = 0.005"),
+    )
+    .unwrap();
+    let (Topology::Lcl(a), Topology::Lcl(b)) = (si.topology, pu.topology) else {
+        panic!("{:?} {:?}", si.topology, pu.topology)
+    };
+    let (z_base, omega) = (pu.design.bases.z_ohm, pu.design.bases.omega_rad_s);
+    assert_eq!(b.c_f_f, 0.05 / (omega * z_base));
+    assert_eq!(b.r_d_ohm, 0.03125 * z_base);
+    assert_eq!(b.l_fg_h, 0.05 * z_base / omega);
+    assert_eq!(b.r_fg_ohm, 0.005 * z_base);
+    // The SI file's values are these, rounded to four digits.
+    for (x, y) in [
+        (a.c_f_f, b.c_f_f),
+        (a.r_d_ohm, b.r_d_ohm),
+        (a.l_fg_h, b.l_fg_h),
+        (a.r_fg_ohm, b.r_fg_ohm),
+    ] {
+        assert!((x / y - 1.0).abs() < 1e-3, "{x} {y}");
+    }
+}
+
+#[test]
+fn lcl_fields_are_refused_both_ways_missing_or_without_the_lcl_by_name() {
+    let e = load(
+        "lcl-both",
+        &with_network(&format!("{LCL_SI}\nc_f_pu = 0.05")),
+    )
+    .unwrap_err();
+    assert_names(
+        &e,
+        "lcl-both.toml",
+        "network.c_f_pu",
+        "give `c_f_f` or `c_f_pu`, not both",
+    );
+    let e = load(
+        "lcl-missing",
+        &with_network("c_f_pu = 0.05\nr_d_ohm = 50.0\nl_fg_pu = 0.05"),
+    )
+    .unwrap_err();
+    assert_names(
+        &e,
+        "lcl-missing.toml",
+        "network.r_fg_ohm",
+        "missing: give `r_fg_ohm` [ohm] or `r_fg_pu`",
+    );
+    let e = load(
+        "lcl-bad",
+        &with_network("c_f_pu = 0\nr_d_ohm = 50.0\nl_fg_pu = 0.05\nr_fg_ohm = 8.0"),
+    )
+    .unwrap_err();
+    assert_names(&e, "lcl-bad.toml", "network.c_f_pu", "c_f_f");
+    let e = load(
+        "l-with-lcl-field",
+        &GOOD.replace(
+            "[run]",
+            "[network]\ntopology = \"l\"\nl_fg_pu = 0.05\n\n[run]",
+        ),
+    )
+    .unwrap_err();
+    assert_names(
+        &e,
+        "l-with-lcl-field.toml",
+        "network.l_fg_pu",
+        "topology = \"lcl\"",
+    );
+}
+
+#[test]
+fn an_override_may_give_an_lcl_quantity_in_the_other_unit() {
+    let scratch = Scratch::new("lcl-set");
+    let path = scratch.write("scenarios/lcl-set.toml", &with_network(LCL_SI));
+    let s =
+        Scenario::load_with(&path, &sets(&["network.c_f_pu=0.1", "network.r_fg_pu=0"])).unwrap();
+    let Topology::Lcl(p) = s.topology else {
+        panic!("{:?}", s.topology)
+    };
+    let (z_base, omega) = (s.design.bases.z_ohm, s.design.bases.omega_rad_s);
+    assert_eq!(p.c_f_f, 0.1 / (omega * z_base));
+    assert_eq!((p.r_fg_ohm, p.r_d_ohm, p.l_fg_h), (0.0, 50.0, 0.2546));
+    // Both units set by --set is refused as in a file.
+    let e = Scenario::load_with(&path, &sets(&["network.c_f_pu=0.1", "network.c_f_f=1e-7"]))
+        .unwrap_err();
+    assert_eq!(e.field.as_deref(), Some("network.c_f_pu"), "{e}");
+}

@@ -70,7 +70,9 @@
 use super::closed_loop::{LoopError, LoopSetup};
 use super::{Admittance, OperatingPoint};
 use crate::engine::Engine;
-use crate::plant::{ContinuousModel, GridParams, NetworkState, Topology, IDX_V, N_PAIRS, N_STATES};
+use crate::plant::{
+    ContinuousModel, GridParams, NetworkState, Topology, IDX_V, N_PAIRS, N_STATES, VOLTAGE_PAIRS,
+};
 use crate::scenario::Scenario;
 use gfm_firmware::state_vector::{Quantity, StateVector};
 use gfm_firmware::{
@@ -101,10 +103,9 @@ const E_HELD: usize = N_STATES + 2; // 2
 /// The controller's states start here.
 const CTRL: usize = N_ENGINE;
 
-const ENGINE_NAMES: [&str; N_ENGINE] = [
-    "i_f_d", "i_f_q", "v_d", "v_q", "i_g_d", "i_g_q", "v_pcc_d", "v_pcc_q", "i_fg_d", "i_fg_q",
-    "e_next_d", "e_next_q", "e_held_d", "e_held_q",
-];
+/// The engine's states after the network's (whose names are
+/// [`Topology::dq_state_names`]).
+const ENGINE_NAMES: [&str; N_ENGINE - N_STATES] = ["e_next_d", "e_next_q", "e_held_d", "e_held_q"];
 
 type Full = [f64; N_FULL];
 
@@ -231,9 +232,8 @@ pub struct Linearised {
 fn scales(design: &Design<f64>, x: &Full) -> Full {
     let (v, i) = (design.bases.v_peak_v, design.bases.i_peak_a);
     let mut s = [1.0; N_FULL];
-    // Currents and voltages alternate: i_f, v, i_g, v_pcc, i_fg.
-    for (k, pair) in s[NET..NET + N_STATES].chunks_mut(2).enumerate() {
-        pair.fill(if k % 2 == 0 { i } else { v });
+    for (pair, is_voltage) in s[NET..NET + N_STATES].chunks_mut(2).zip(VOLTAGE_PAIRS) {
+        pair.fill(if is_voltage { v } else { i });
     }
     s[E_NEXT..E_HELD + 2].fill(v);
     for (e, q) in s.iter_mut().zip(&Layout::get().quantities) {

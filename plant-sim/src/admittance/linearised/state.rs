@@ -3,6 +3,7 @@
 //! through the firmware's [`StateVector`] visit.
 
 use super::{wrap, ENGINE_NAMES, N_ENGINE, N_FULL};
+use crate::plant::Topology;
 use gfm_firmware::state_vector::{Quantity, StateVector, Visitor};
 use gfm_firmware::{Complex, ControllerState, Real};
 use std::sync::OnceLock;
@@ -22,7 +23,13 @@ impl Layout {
         LAYOUT.get_or_init(|| {
             let mut d = Describe::default();
             ControllerState::<f64>::default().visit(&mut d);
-            let mut names: Vec<String> = ENGINE_NAMES.iter().map(|&n| n.to_owned()).collect();
+            // The network's slots by their generic (L filter) names.
+            let mut names: Vec<String> = Topology::L
+                .dq_state_names()
+                .iter()
+                .chain(&ENGINE_NAMES)
+                .map(|&n| n.to_owned())
+                .collect();
             names.extend(d.names);
             let mut quantities = vec![None; N_ENGINE];
             quantities.extend(d.quantities.into_iter().map(Some));
