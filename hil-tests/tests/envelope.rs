@@ -7,7 +7,9 @@
 //! after the fault starts; a trip only with its physical reason in numbers,
 //! and then the firmware's automatic restart bringing P and Q back within
 //! the same run. Operating points whose steady state before the event is
-//! itself limited are skipped and listed.
+//! itself limited are skipped and listed, and so are grid steps whose
+//! steady state on the grid after the step is
+//! (`Envelope::scenario_after_grid_step`).
 //!
 //! The default suite runs the rows of [`SUBSET`]; the whole envelope
 //! (about 1200 rows) is the ignored test:
@@ -23,7 +25,7 @@
 use hil_tests::check::{assert_all_passed, RowResult};
 use hil_tests::events::{run_envelope_row, ENVELOPE_CRITERIA};
 use hil_tests::workspace;
-use plant_sim::envelope::{Envelope, EnvelopeCase};
+use plant_sim::envelope::{limited_steady_state, Envelope, EnvelopeCase};
 
 /// One row of the default subset: design, grid, `(P_r, Q_r)`, event, by
 /// their names in the envelope file.
@@ -110,9 +112,19 @@ fn find(env: &Envelope, r: &Row) -> EnvelopeCase {
 fn run(env: &Envelope, cases: &[EnvelopeCase]) -> Vec<RowResult> {
     let mut rows = Vec::new();
     let mut skipped = Vec::new();
+    let mut skipped_steps = Vec::new();
     for c in cases {
         let name = env.case_name(c);
         let scenario = env.scenario(c).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let after = env
+            .scenario_after_grid_step(c)
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        if let Some(after) = after {
+            if limited_steady_state(&after).unwrap_or_else(|e| panic!("{name}: {e}")) {
+                skipped_steps.push(name);
+                continue;
+            }
+        }
         match run_envelope_row(&name, scenario, &ENVELOPE_CRITERIA) {
             Some(r) => rows.push(r),
             None => {
@@ -129,6 +141,13 @@ fn run(env: &Envelope, cases: &[EnvelopeCase]) -> Vec<RowResult> {
             "skipped, steady state itself limited ({} operating points): {}",
             skipped.len(),
             skipped.join(", ")
+        );
+    }
+    if !skipped_steps.is_empty() {
+        println!(
+            "skipped, grid step whose steady state on the grid after the step is itself limited ({} cases): {}",
+            skipped_steps.len(),
+            skipped_steps.join(", ")
         );
     }
     rows

@@ -304,6 +304,43 @@ impl Envelope {
         Ok(s)
     }
 
+    /// For a case whose event changes the grid impedance (a grid step), the
+    /// case on the grid after the step: its scenario with the last new
+    /// impedance from the start, no events, run to the event start. Its
+    /// steady state is judged as the one before an event is
+    /// ([`limited_steady_state`]): an operating point the new grid cannot
+    /// carry within the limit is not a case of the step either. `None` for
+    /// an event that leaves the impedance alone.
+    pub fn scenario_after_grid_step(
+        &self,
+        c: &EnvelopeCase,
+    ) -> Result<Option<Scenario>, ScenarioError> {
+        let mut s = self.scenario(c)?;
+        let step = s
+            .events
+            .iter()
+            .flat_map(|e| &e.actions)
+            .filter_map(|a| match *a {
+                Action::GridImpedance {
+                    l_g_h,
+                    r_g_ohm,
+                    c_g_f,
+                } => Some((l_g_h, r_g_ohm, c_g_f)),
+                _ => None,
+            })
+            .next_back();
+        let Some((l_g_h, r_g_ohm, c_g_f)) = step else {
+            return Ok(None);
+        };
+        s.grid.l_g_h = l_g_h;
+        s.grid.r_g_ohm = r_g_ohm;
+        s.grid.c_g_f = c_g_f;
+        s.events.clear();
+        s.duration_s = self.t_event_s;
+        s.name.push_str("_after_step");
+        Ok(Some(s))
+    }
+
     /// When the case's event is over \[s\].
     pub fn event_end_s(&self, c: &EnvelopeCase) -> f64 {
         self.t_event_s + self.events[c.event].duration_s
@@ -327,7 +364,8 @@ pub enum Outcome {
     /// No trip, no slip, but `P`, `Q` not back in time, or a current bound
     /// exceeded.
     NotRecovered,
-    /// The steady state before the event is itself limited: not a case.
+    /// The steady state before the event, or for a grid step the one on
+    /// the grid after the step, is itself limited: not a case.
     LimitedSteadyState,
 }
 
@@ -382,6 +420,10 @@ pub struct CaseResult {
     pub severity: String,
     /// The outcome.
     pub outcome: Outcome,
+    /// A grid step whose steady state on the grid after the step is itself
+    /// limited ([`Envelope::scenario_after_grid_step`]): skipped as
+    /// [`Outcome::LimitedSteadyState`].
+    pub limited_after_grid_step: bool,
     /// Peak sampled phase current from the event on \[pu\].
     pub peak_i_abc_pu: f64,
     /// Peak sampled phase current from the unbalanced-current window on
@@ -424,11 +466,8 @@ struct Accumulator {
 impl Accumulator {
     fn take(&mut self, s: &Sample) {
         let half = 0.5 * self.ts_s;
-        let limited = matches!(
-            s.status,
-            StatusCode::LimitingCurrent | StatusCode::LimitingVoltage | StatusCode::LimitingBoth
-        );
-        if s.t_s >= self.t_settle_s - half && s.t_s < self.t_event_s - half && limited {
+        if s.t_s >= self.t_settle_s - half && s.t_s < self.t_event_s - half && is_limiting(s.status)
+        {
             self.limited_before = true;
         }
         if matches!(s.status, StatusCode::Fault(_)) && self.trip.is_none() {
@@ -470,6 +509,33 @@ pub fn unbalanced_start_s(scenario: &Scenario) -> Option<f64> {
         .map(|e| e.t_s)
 }
 
+/// Whether the controller limits a reference (current or voltage) in the
+/// steady state of `scenario`: from `settle_s` to its first event, or to
+/// its end when it has none (the firmware in `f32`, as on the MCU).
+pub fn limited_steady_state(scenario: &Scenario) -> Result<bool, crate::engine::EngineError> {
+    let half = 0.5 * scenario.ts_s();
+    let t0 = scenario.settle_s - half;
+    let t1 = scenario
+        .events
+        .first()
+        .map_or(scenario.duration_s, |e| e.t_s)
+        - half;
+    let mut engine = Engine::<f32>::new(scenario)?;
+    let mut limited = false;
+    engine.run(|e| {
+        let s = e.sample();
+        limited |= s.t_s >= t0 && s.t_s < t1 && is_limiting(s.status);
+    })?;
+    Ok(limited)
+}
+
+fn is_limiting(status: StatusCode) -> bool {
+    matches!(
+        status,
+        StatusCode::LimitingCurrent | StatusCode::LimitingVoltage | StatusCode::LimitingBoth
+    )
+}
+
 /// Runs case `c` of `env` (the firmware in `f32`, as on the MCU) and judges
 /// it by `criteria`.
 pub fn run_case(
@@ -479,6 +545,13 @@ pub fn run_case(
 ) -> Result<CaseResult, CaseError> {
     let started = Instant::now();
     let sc = env.scenario(c).map_err(CaseError::Scenario)?;
+    let limited_after_grid_step = match env
+        .scenario_after_grid_step(c)
+        .map_err(CaseError::Scenario)?
+    {
+        Some(after) => limited_steady_state(&after).map_err(CaseError::Engine)?,
+        None => false,
+    };
     let mut engine = Engine::<f32>::new(&sc).map_err(CaseError::Engine)?;
     let t_end_s = env.event_end_s(c);
     let mut acc = Accumulator {
@@ -513,7 +586,7 @@ pub fn run_case(
             acc.peak_i_unbalanced <= criteria.unbalanced_current_factor * lim.i_ref_limit_pu
         });
     let seen_to_last = |r: f64| r <= sc.duration_s - t_end_s - criteria.observe_s;
-    let outcome = if acc.limited_before {
+    let outcome = if acc.limited_before || limited_after_grid_step {
         Outcome::LimitedSteadyState
     } else if acc.trip.is_some() {
         if recovery_s.is_some_and(seen_to_last) {
@@ -540,6 +613,7 @@ pub fn run_case(
         group: ev.group.clone(),
         severity: ev.severity.clone(),
         outcome,
+        limited_after_grid_step,
         peak_i_abc_pu: acc.peak_i,
         peak_i_abc_unbalanced_pu: acc.t_unbalanced_s.map(|_| acc.peak_i_unbalanced),
         peak_i_ref_pu: acc.peak_i_ref,
@@ -577,8 +651,47 @@ mod tests {
             assert!(s.duration_s > env.event_end_s(c));
             assert!(!s.events.is_empty());
         }
+        // Only a grid step is judged also on the grid after it: that grid
+        // from the start, no events, up to the event.
+        for c in &cases {
+            let after = env.scenario_after_grid_step(c).unwrap();
+            let is_step = env.events[c.event].group == "grid step";
+            assert_eq!(after.is_some(), is_step, "{}", env.case_name(c));
+            if let Some(a) = after {
+                let s = env.scenario(c).unwrap();
+                let Action::GridImpedance { l_g_h, c_g_f, .. } = s.events[0].actions[0] else {
+                    panic!("{}: not a grid step", env.case_name(c));
+                };
+                assert_eq!((a.grid.l_g_h, a.grid.c_g_f), (l_g_h, c_g_f));
+                assert!(a.events.is_empty());
+                assert_eq!(a.duration_s, env.t_event_s);
+            }
+        }
         // The grid steps only where they change the grid.
         let per_design_op = cases.len() / (env.designs.len() * env.operating_points.len());
         assert_eq!(per_design_op, env.grids.len() * (env.events.len() - 2) + 2);
+    }
+
+    #[test]
+    fn a_step_to_a_grid_that_cannot_carry_the_point_is_a_limited_steady_state() {
+        // Across X_g = 0.5 pu (SCR 2) from a 1 pu source, P 1 / Q 0 is the
+        // nose of the PV curve: V = 0.71 pu, I = 1.41 pu > i_ref_limit;
+        // P 0.5 / Q 0.3 is carried within it.
+        let env = envelope();
+        let step = |p: f64, q: f64| {
+            let c = env
+                .cases()
+                .into_iter()
+                .find(|c| {
+                    env.grids[c.grid].name == "scr18-cg"
+                        && env.events[c.event].name == "to-scr2"
+                        && env.operating_points[c.op] == (p, q)
+                })
+                .unwrap();
+            let after = env.scenario_after_grid_step(&c).unwrap().unwrap();
+            limited_steady_state(&after).unwrap()
+        };
+        assert!(step(1.0, 0.0));
+        assert!(!step(0.5, 0.3));
     }
 }

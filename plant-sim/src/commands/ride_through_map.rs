@@ -37,8 +37,9 @@ use std::time::Instant;
 ///   tripped               tripped and not back
 ///   not_recovered         none of the above: P, Q not back in time, or a
 ///                         current bound exceeded
-///   limited_steady_state  the steady state before the event was already
-///                         current- or voltage-limited: not a case
+///   limited_steady_state  the steady state before the event (for a grid
+///                         step: the one on the grid after the step) is
+///                         itself current- or voltage-limited: not a case
 ///
 /// Writes, in DIR, for each design and grid: map-DESIGN-GRID.png, .svg and
 /// .csv (one row per case: operating point, event, outcome, peak phase
@@ -199,13 +200,24 @@ pub fn main(args: &RideThroughMapArgs) -> ExitCode {
     }
     let skipped_ops: std::collections::BTreeSet<String> = done
         .iter()
-        .filter(|r| r.outcome == Outcome::LimitedSteadyState)
+        .filter(|r| r.outcome == Outcome::LimitedSteadyState && !r.limited_after_grid_step)
         .map(|r| format!("{} {} P {} Q {}", r.design, r.grid, r.p_r_pu, r.q_r_pu))
         .collect();
     if !skipped_ops.is_empty() {
         println!(
             "  skipped (steady state itself limited): {}",
             skipped_ops.into_iter().collect::<Vec<_>>().join("; ")
+        );
+    }
+    let skipped_steps: Vec<String> = done
+        .iter()
+        .filter(|r| r.limited_after_grid_step)
+        .map(|r| r.name.clone())
+        .collect();
+    if !skipped_steps.is_empty() {
+        println!(
+            "  skipped (grid step: steady state on the grid after the step itself limited): {}",
+            skipped_steps.join("; ")
         );
     }
     println!(
