@@ -193,7 +193,7 @@ pub trait SampleSink {
 }
 
 /// The samples as CSV with a header row. Rows are formatted into a buffer
-/// of about [`CSV_FLUSH_BYTES`] and written to `w` a buffer at a time, so
+/// of about 1 MiB and written to `w` a buffer at a time, so
 /// `w` needs no buffering of its own.
 pub struct CsvWriter<W: Write> {
     w: W,
