@@ -10,7 +10,7 @@
 //! bumpless.
 
 use crate::discretise::{FirstOrder, RealSection, SectionState, Tustin};
-use crate::real::Real;
+use crate::real::{cold, Real};
 use num_complex::Complex;
 
 /// Which feedforward: the paper's `f_ff = 0` (none), a finite cut-off, or
@@ -104,13 +104,17 @@ impl<T: Real> FeedforwardFilter<T> {
         // The filter runs in every mode so that a switch to `LowPass` starts
         // from the present voltage, not from zero.
         let filtered = self.section.tick(state, v);
-        // The filtered mode first: one compare on the usual path.
+        // The filtered mode is the usual path: one compare and a branch
+        // not taken; the other two are laid out behind it (`cold`).
         if let Feedforward::LowPass { .. } = self.mode {
             filtered
-        } else if self.mode == Feedforward::Off {
-            Complex::new(T::zero(), T::zero())
         } else {
-            v
+            cold();
+            if self.mode == Feedforward::Off {
+                Complex::new(T::zero(), T::zero())
+            } else {
+                v
+            }
         }
     }
 

@@ -60,6 +60,13 @@ pub trait Real: Float + FloatConst + Debug + Default + Send + Sync + 'static {
     fn to_f64_lossless(self) -> f64;
 }
 
+/// Marks the path that calls it as the unusual one, for the code layout
+/// (what `core::hint::cold_path` does, which is newer than the MSRV): an
+/// empty call on that path, two instructions.
+#[cold]
+#[inline(never)]
+pub(crate) fn cold() {}
+
 const fn to_f32(x: [f64; 8]) -> [f32; 8] {
     let mut out = [0.0f32; 8];
     let mut k = 0;
