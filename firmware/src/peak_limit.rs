@@ -17,14 +17,19 @@
 //! sample above it cuts the scale `s` of the limit at once, deadbeat. Over
 //! each fundamental period (`N = round(f_s / f_base)` ticks) the largest
 //! sample `P` is kept; at the end of a period the scale rises back the same
-//! way if `P` stayed within the target, and returns to 1 if the current was
-//! limited in fewer than half of the period's ticks:
+//! way if `P` stayed within the target, and returns to 1 after a period in
+//! which the current was not limited at all:
 //!
 //! ```text
 //! s <- clamp(s I_lim / p, s_min, 1)    (limited tick, p > I_lim)
-//! s <- clamp(s I_lim / P, s_min, 1)    (period end, mostly limited, 0 < P <= I_lim)
-//! s <- 1                               (period end, mostly not limited)
+//! s <- clamp(s I_lim / P, s_min, 1)    (period end, limited in it, 0 < P <= I_lim)
+//! s <- 1                               (period end, not limited in it)
 //! ```
+//!
+//! Under an unbalanced fault the current can be limited in bursts, about
+//! half of each period: the cut is kept through them, so a burst does not
+//! start from `s = 1` and overshoot over the loop's 1.5 `T_s` delay before
+//! the first cut acts.
 //!
 //! The excess is the loop's tracking error and scales with the limit in
 //! force, so after the cut the peaks sit on the target; the cut follows a
@@ -142,7 +147,7 @@ impl<T: Real> PhasePeakLimit<T> {
     /// new period.
     #[inline(always)]
     fn end_period(&self, st: &mut PhasePeakState<T>) {
-        if 2 * st.limited_ticks < self.period_ticks {
+        if st.limited_ticks == 0 {
             st.cut = T::zero();
         } else if st.peak_a > T::zero() && st.peak_a <= self.i_lim_a {
             st.cut = self.cut_for(st, st.peak_a);
