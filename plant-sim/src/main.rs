@@ -10,7 +10,7 @@ use std::process::ExitCode;
 
 /// Closed-loop simulator for the grid-forming controller of the IMC
 /// virtual-admittance paper: the firmware's own control code (f32, as on the
-/// MCU) against a switching-period-averaged converter, L filter, PCC
+/// MCU) against a switching-period-averaged converter, L or LCL filter, PCC
 /// capacitor and Thevenin grid, integrated exactly between control periods.
 #[derive(Debug, Parser)]
 #[command(name = "plant-sim", version, propagate_version = true)]
@@ -27,18 +27,21 @@ enum Command {
     ///
     /// The firmware's controller runs against the averaged plant one control
     /// period at a time: sampled at t_k, its duties applied over the next
-    /// period (tau_d = 1.5 T_s, the paper's 375 us at 4 kHz).
+    /// period (tau_d = 1.5 T_s, the paper's 375 us at 4 kHz; 0.5 T_s with
+    /// `[run] computation_delay_periods = 0`).
     ///
     /// The scenario file (TOML, see docs/scenarios.md) names a converter
     /// parameter set (a TOML file: params/converters/ holds the paper's
-    /// Table I and Table II; any other set is checked the same way), a grid (L_g, R_g or a
-    /// short-circuit ratio, and the PCC capacitor C_g), the operating point
+    /// Table I and Table II; any other set is checked the same way), the
+    /// filter (`[network]`: the L filter, or an LCL filter), a grid (L_g, R_g
+    /// or a short-circuit ratio, and the PCC capacitor C_g), the operating point
     /// (P_r, Q_r) and timed events: a step of the voltage-feedforward cut-off
     /// f_ff, of P_r or Q_r, of the grid voltage, phase, frequency or RoCoF, of
     /// the grid impedance.
     ///
     /// Writes DIR/NAME.csv: one row per kept control period with the dq
-    /// currents and PCC voltages in the controller frame (per unit of the
+    /// currents and voltages the controller measures (the PCC voltage; with
+    /// an LCL filter, the filter capacitor's), in the controller frame (per unit of the
     /// converter's peak phase bases), the references, the abc phase currents
     /// (A) and voltages (V), P and Q (pu), the controller angle and frequency,
     /// the back-EMF, f_ff and the controller status. Prints a summary: for
