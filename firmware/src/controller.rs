@@ -210,6 +210,10 @@ pub struct Controller<T> {
     /// ramp runs only then (set by every change of either, cleared by the
     /// tick that reaches the targets).
     ramping: bool,
+    /// Running with the references in force: the tick takes its common
+    /// path, one flag and the measurement check. Cleared by everything that
+    /// changes either (and set again only by [`Controller::supervise`]).
+    steady: bool,
     ramp: Ramp<T>,
     pll: Pll<T>,
     pll_state: PllState<T>,
@@ -232,6 +236,9 @@ impl<T: Real> Telemetry<T> {
     }
 }
 
+/// The outputs of a tick with the gates off (out of line: one copy for the
+/// supervisor's many exits).
+#[inline(never)]
 fn safe_output<T: Real>(status: Status) -> Output<T> {
     let half = T::lit(0.5);
     Output {
@@ -314,6 +321,7 @@ impl<T: Real> Controller<T> {
             primed: false,
             target_pq_pu: Complex::new(T::zero(), T::zero()),
             ramping: false,
+            steady: false,
             ramp: Ramp::new(design.supervisor.ramp_pu_per_s, design.ts_s),
             pll: Pll::new(
                 design.supervisor.f_pll_hz,
@@ -376,6 +384,7 @@ impl<T: Real> Controller<T> {
         self.q_r_pu = T::zero();
         self.ramping = true;
         self.primed = false;
+        self.steady = false;
         self.mode = Supervisor::Running;
     }
 
@@ -385,6 +394,7 @@ impl<T: Real> Controller<T> {
         if !matches!(self.mode, Supervisor::Latched { .. }) {
             self.mode = Supervisor::Disabled;
         }
+        self.steady = false;
     }
 
     /// Back to the state [`Self::new`] built: disabled, no fault, restart
@@ -402,6 +412,7 @@ impl<T: Real> Controller<T> {
         self.restarts = RestartBudget::default();
         self.wait_left = 0;
         self.primed = false;
+        self.steady = false;
     }
 
     /// Where the supervisor is.
@@ -442,8 +453,14 @@ impl<T: Real> Controller<T> {
     /// ```
     pub fn set_power_references(&mut self, p_r_pu: T, q_r_pu: T) -> Result<(), ParamError> {
         let (p, q) = check_power_references(p_r_pu, q_r_pu)?;
-        self.target_pq_pu = Complex::new(p, q);
-        self.ramping = true;
+        let target = Complex::new(p, q);
+        // The same references again (a caller that sets them every tick)
+        // change nothing: the tick keeps its common path.
+        if target != self.target_pq_pu {
+            self.target_pq_pu = target;
+            self.ramping = true;
+            self.steady = false;
+        }
         Ok(())
     }
 
@@ -525,23 +542,20 @@ impl<T: Real> Controller<T> {
     /// ([`Real::max_abs`]; the current's, `i_peak_a`, is the phase-peak
     /// limit's sample too), then one integer compare per bound
     /// (`|x| <= limit` is false for NaN and for an infinity as well as for
-    /// a value out of range), and [`Self::classify`] only when one fails.
+    /// a value out of range); [`Self::classify`] names the fault of a
+    /// sample that fails.
     #[inline(always)]
-    fn check(&self, m: &Measurements<T>, i_peak_a: T) -> Option<Fault> {
+    fn measurements_ok(&self, m: &Measurements<T>, i_peak_a: T) -> bool {
         let lim = &self.design.limits;
         // Non-short-circuit `&`: no branch between the compares.
-        let ok = i_peak_a.abs_within_bits(lim.i_trip_a)
+        i_peak_a.abs_within_bits(lim.i_trip_a)
             & peak_of(&m.v_abc_v).abs_within_bits(lim.v_meas_max_v)
-            & m.v_dc_v.within_bits(lim.v_dc_min_v, lim.v_dc_max_v);
-        if ok {
-            None
-        } else {
-            self.classify(m)
-        }
+            & m.v_dc_v.within_bits(lim.v_dc_min_v, lim.v_dc_max_v)
     }
 
-    /// Which fault a measurement that failed [`Self::check`] is, in order of
-    /// precedence: non-finite, overcurrent, voltage, dc link.
+    /// Which fault a measurement that fails [`Self::measurements_ok`] is, in
+    /// order of precedence: non-finite, overcurrent, voltage, dc link; `None`
+    /// for one that passes.
     #[inline(never)]
     fn classify(&self, m: &Measurements<T>) -> Option<Fault> {
         let lim = &self.design.limits;
@@ -563,18 +577,22 @@ impl<T: Real> Controller<T> {
         }
     }
 
-    /// One control period. Never panics; see the module docs for the chain.
-    pub fn tick(&mut self, m: &Measurements<T>) -> Output<T> {
-        self.restarts.tick();
+    /// The supervisor, for every tick that is not steady (see the field
+    /// `steady`): a latched fault, a failed measurement check (trip,
+    /// restart wait), `Disabled`, `Waiting`, `Synchronising`; and, running,
+    /// the reference ramp. Returns the output of a tick that does not run
+    /// the chain, `None` for one that does.
+    #[inline(never)]
+    fn supervise(&mut self, m: &Measurements<T>) -> Option<Output<T>> {
+        self.steady = false;
         if let Supervisor::Latched { fault } = self.mode {
-            return safe_output(Status::Fault(fault));
+            return Some(safe_output(Status::Fault(fault)));
         }
-        let i_peak_a = peak_of(&m.i_abc_a);
-        let fault = self.check(m, i_peak_a);
+        let fault = self.classify(m);
         match (self.mode, fault) {
             (_, Some(f @ Fault::NonFiniteMeasurement)) | (Supervisor::Disabled, Some(f)) => {
                 self.mode = Supervisor::Latched { fault: f };
-                return safe_output(Status::Fault(f));
+                return Some(safe_output(Status::Fault(f)));
             }
             (Supervisor::Running, Some(f)) => {
                 self.mode = if self
@@ -586,15 +604,15 @@ impl<T: Real> Controller<T> {
                 } else {
                     Supervisor::Latched { fault: f }
                 };
-                return safe_output(Status::Fault(f));
+                return Some(safe_output(Status::Fault(f)));
             }
             // Gates off: a voltage or dc-link fault restarts the wait.
             (Supervisor::Waiting { .. } | Supervisor::Synchronising, Some(f)) => {
                 self.wait_left = self.restart_ticks;
                 self.mode = Supervisor::Waiting { fault: f };
-                return safe_output(Status::Waiting(f));
+                return Some(safe_output(Status::Waiting(f)));
             }
-            (Supervisor::Disabled, None) => return safe_output(Status::Disabled),
+            (Supervisor::Disabled, None) => return Some(safe_output(Status::Disabled)),
             (Supervisor::Waiting { fault }, None) => {
                 // The angle runs on at the last frequency, so the PLL starts
                 // near the grid's angle.
@@ -607,14 +625,14 @@ impl<T: Real> Controller<T> {
                     self.pll_state = self.pll.start(self.state.power.theta_rad);
                     self.mode = Supervisor::Synchronising;
                 }
-                return safe_output(Status::Waiting(fault));
+                return Some(safe_output(Status::Waiting(fault)));
             }
             (Supervisor::Synchronising, None) => {
                 if self.pll.tick(&mut self.pll_state, &m.v_abc_v) {
                     let d_omega = self.pll_state.omega_rad_s - self.design.power.omega0_rad_s;
                     self.begin_running(self.pll_state.theta_rad, d_omega);
                 }
-                return safe_output(Status::Synchronising);
+                return Some(safe_output(Status::Synchronising));
             }
             (Supervisor::Running, None) | (Supervisor::Latched { .. }, _) => {}
         }
@@ -625,6 +643,22 @@ impl<T: Real> Controller<T> {
             self.p_r_pu = pq_r.re;
             self.q_r_pu = pq_r.im;
             self.ramping = pq_r != self.target_pq_pu;
+        }
+        self.steady = !self.ramping;
+        None
+    }
+
+    /// One control period. Never panics; see the module docs for the chain.
+    pub fn tick(&mut self, m: &Measurements<T>) -> Output<T> {
+        self.restarts.tick();
+        let i_peak_a = peak_of(&m.i_abc_a);
+        // The common case takes one flag and the measurement check; every
+        // other goes through the supervisor, which returns the output of a
+        // tick that does not run the chain.
+        if !(self.steady && self.measurements_ok(m, i_peak_a)) {
+            if let Some(out) = self.supervise(m) {
+                return out;
+            }
         }
         let d = &self.design;
         let v_base = d.bases.v_peak_v;
@@ -744,6 +778,7 @@ impl<T: Real> Controller<T> {
         // only the compare of the current limit.
         let guarded = e_r.re + e_r.im + pq.p_pu + pq.q_pu + self.state.peak.cut;
         if !guarded.is_finite() {
+            self.steady = false;
             self.mode = Supervisor::Latched {
                 fault: Fault::NonFiniteState,
             };

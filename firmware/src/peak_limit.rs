@@ -21,10 +21,15 @@
 //! which the current was not limited at all:
 //!
 //! ```text
-//! s <- clamp(s I_lim / p, s_min, 1)    (limited tick, p > I_lim)
-//! s <- clamp(s I_lim / P, s_min, 1)    (period end, limited in it, 0 < P <= I_lim)
-//! s <- 1                               (period end, not limited in it)
+//! s <- max(s (I_lim / p), s_min)    (limited tick, p > I_lim)
+//! s <- min(s (I_lim / P), 1)        (period end, limited in it, 0 < P <= I_lim)
+//! s <- 1                            (period end, not limited in it)
 //! ```
+//!
+//! A cut only lowers the scale (`I_lim / p < 1`) and a rise only raises it
+//! (`I_lim / P >= 1`, also after rounding), so each needs one side of
+//! `clamp(., s_min, 1)`. (A peak below the smallest normal number, 1e-38
+//! A, counts as no current: the scale stays.)
 //!
 //! Under an unbalanced fault the current can be limited in bursts, about
 //! half of each period: the cut is kept through them, so a burst does not
@@ -52,7 +57,7 @@
 //! assert!((st.scale() - 0.8).abs() < 1e-6);
 //! ```
 
-use crate::real::{clamp, Real};
+use crate::real::{max2, min2, Real};
 use crate::transforms::Abc;
 
 /// Smallest scale of the limit: at most a 50 % cut, whatever was measured
@@ -134,8 +139,10 @@ impl<T: Real> PhasePeakLimit<T> {
             st.limited_ticks += 1;
             // p > i_lim (both non-negative): one integer compare.
             if !p_a.abs_within_bits(self.i_lim_a) {
-                // p > i_lim > 0.
-                st.cut = self.cut_for(st, p_a);
+                // p > i_lim > 0, so I_lim / p <= 1 after rounding, and the
+                // scale, at most 1, only falls: clamped at `s_min`.
+                let s = st.scale() * (self.i_lim_a / p_a);
+                st.cut = T::one() - max2(s, T::lit(SCALE_MIN));
             }
         }
         if st.ticks >= self.period_ticks {
@@ -149,18 +156,15 @@ impl<T: Real> PhasePeakLimit<T> {
     fn end_period(&self, st: &mut PhasePeakState<T>) {
         if st.limited_ticks == 0 {
             st.cut = T::zero();
-        } else if st.peak_a > T::zero() && st.peak_a <= self.i_lim_a {
-            st.cut = self.cut_for(st, st.peak_a);
+        } else if st.peak_a.within_bits(T::min_positive_value(), self.i_lim_a) {
+            // 0 < P <= I_lim, so I_lim / P >= 1 after rounding, and the
+            // scale, at least `s >= s_min`, only rises: clamped at 1.
+            let s = st.scale() * (self.i_lim_a / st.peak_a);
+            st.cut = T::one() - min2(s, T::one());
         }
         st.peak_a = T::zero();
         st.ticks = 0;
         st.limited_ticks = 0;
-    }
-
-    /// `1 - clamp(s I_lim / p, s_min, 1)`, for `p > 0`.
-    #[inline(always)]
-    fn cut_for(&self, st: &PhasePeakState<T>, p_a: T) -> T {
-        T::one() - clamp(st.scale() * self.i_lim_a / p_a, T::lit(SCALE_MIN), T::one())
     }
 }
 

@@ -50,11 +50,15 @@ pub trait Real: Float + FloatConst + Debug + Default + Send + Sync + 'static {
     fn of_i32(k: i32) -> Self;
     /// `1 / sqrt(self)` for `self > 0`.
     ///
-    /// `f32`: a bit-level first guess refined by three Newton steps
-    /// `y <- y (3/2 - (x/2) y^2)` in plain arithmetic (about 16
+    /// `f32`: a bit-level first guess refined by two Newton steps
+    /// `y <- y (3/2 - (x/2) y^2)` in plain arithmetic (about 12
     /// instructions on the Cortex-M4F, where `sqrt` is a 51-instruction
-    /// software routine and a division follows it), within 2 ulp of the
-    /// true value, and bit-identical on every target. `f64`: `1 / sqrt`.
+    /// software routine and a division follows it), within a relative
+    /// 4.8e-6 of the true value (a third step would take it to 2 ulp, for
+    /// 4 instructions more), and bit-identical on every target. Every use
+    /// scales a vector onto a limit or to unit length, where 4.8e-6 is far
+    /// below what the limit means (the modulator's own margin is `2^-16`,
+    /// 1.5e-5). `f64`: `1 / sqrt`.
     fn recip_sqrt(self) -> Self;
     /// Converts to `f64` (exact), for error reports and telemetry.
     fn to_f64_lossless(self) -> f64;
@@ -128,11 +132,10 @@ impl Real for f32 {
     fn recip_sqrt(self) -> Self {
         // The first guess of "fast inverse square root" (relative error
         // below 3.5e-2); each Newton step squares the relative error
-        // (times 3/2): 1.8e-3, 4.9e-6, 3.6e-11, then rounding.
+        // (times 3/2): 1.8e-3, then 4.7e-6 (4.8e-6 with rounding).
         let half = 0.5 * self;
-        let mut y = f32::from_bits(0x5f37_5a86 - (self.to_bits() >> 1));
-        y = y * (1.5 - half * y * y);
-        y = y * (1.5 - half * y * y);
+        let y = f32::from_bits(0x5f37_5a86 - (self.to_bits() >> 1));
+        let y = y * (1.5 - half * y * y);
         y * (1.5 - half * y * y)
     }
     #[inline(always)]
@@ -384,6 +387,27 @@ mod tests {
             }
             assert!(a.max_abs(f32::NAN).is_nan() && (-f32::NAN).max_abs(a).is_nan());
             assert!(!f32::NAN.abs_below_bits(f32::INFINITY));
+        }
+    }
+
+    #[test]
+    fn recip_sqrt_is_within_its_stated_error_for_every_f32_input() {
+        // Four times the input halves the first guess exactly and scales
+        // the Newton steps by powers of two, so the relative error repeats
+        // every two binades: [1, 4) is every normal input.
+        let (mut worst, mut x) = (0.0f64, 1.0f32);
+        while x < 4.0 {
+            let exact = 1.0 / f64::from(x).sqrt();
+            worst = worst.max((f64::from(x.recip_sqrt()) - exact).abs() / exact);
+            x = f32::from_bits(x.to_bits() + 1);
+        }
+        assert!(worst < 4.8e-6, "relative error {worst:e}");
+        for x in [1e-30f32, 0.25, 3.0e5, 1.1e11, 2.0e30] {
+            let exact = 1.0 / f64::from(x).sqrt();
+            assert!(
+                (f64::from(x.recip_sqrt()) - exact).abs() / exact < 4.8e-6,
+                "{x}"
+            );
         }
     }
 

@@ -78,6 +78,7 @@ INNER = [
     (r"::transforms::", "transforms (Clarke, Park, inverse)"),
     (r"::clamp_norm$|VirtualAdmittance<T>::limit$|::tracked$|::reference_for$", "limits"),
     (r"ControllerState<T>::is_finite$", "output guard"),
+    (r"Controller<T>::supervise$|Controller<T>::classify$", "supervisor, ramp, PLL"),
 ]
 # Stage of the block called from `Controller::tick`.
 OUTER = [
@@ -86,7 +87,7 @@ OUTER = [
     (r"VirtualAdmittance<T>::steady_state$|FeedforwardFilter<T>::steady_state$", "priming (first tick)"),
     (r"FeedforwardFilter<T>::", "feedforward"),
     (r"CurrentController<T>::tick$", "PI + decoupling"),
-    (r"Ramp<T>::|RestartBudget::|Controller<T>::check$|Pll<T>::|safe_output$|::peak_of$", "supervisor, ramp, PLL"),
+    (r"Ramp<T>::|RestartBudget::|Controller<T>::measurements_ok$|Controller<T>::supervise$|Pll<T>::|safe_output$|::peak_of$", "supervisor, ramp, PLL"),
     (r"PhasePeakLimit<T>::|PhasePeakState<T>::", "limits"),
     (r"::is_finite$", "output guard"),
     (r"::min2$|::max2$|::clamp$", "modulation"),
@@ -100,7 +101,7 @@ LINES = [
     (r"i_track|track_limited|i_limited|current_limited|va_limited|i_r = ", "limits"),
     (r"e_max|self\.pi\.tick", "PI + decoupling"),
     (r"primed|steady_state|Feedforward::Off|integ = v", "priming (first tick)"),
-    (r"ramp|p_r_pu|q_r_pu|restarts|mode|fault|check|Supervisor|safe_output|wait_left|pll", "supervisor, ramp, PLL"),
+    (r"ramp|p_r_pu|q_r_pu|restarts|mode|fault|check|steady|measurements_ok|supervise|Supervisor|safe_output|wait_left|pll", "supervisor, ramp, PLL"),
     (r"inv_v_base|i_base|v_base|self\.power\.tick|v_r = |pq", "power loops"),
     (r"rotor|sin_cos", "sin/cos, angle wrap"),
     (r"park|clarke", "transforms (Clarke, Park, inverse)"),
