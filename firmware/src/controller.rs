@@ -584,6 +584,11 @@ impl<T: Real> Controller<T> {
     /// the chain, `None` for one that does.
     #[inline(never)]
     fn supervise(&mut self, m: &Measurements<T>) -> Option<Output<T>> {
+        if self.mode != Supervisor::Running {
+            // A gates-off tick: the restart window elapses by it (while
+            // running, by the fundamental period, in the chain).
+            self.restarts.tick();
+        }
         self.steady = false;
         if let Supervisor::Latched { fault } = self.mode {
             return Some(safe_output(Status::Fault(fault)));
@@ -650,7 +655,6 @@ impl<T: Real> Controller<T> {
 
     /// One control period. Never panics; see the module docs for the chain.
     pub fn tick(&mut self, m: &Measurements<T>) -> Output<T> {
-        self.restarts.tick();
         let i_peak_a = peak_of(&m.i_abc_a);
         // The common case takes one flag and the measurement check; every
         // other goes through the supervisor, which returns the output of a
@@ -726,8 +730,14 @@ impl<T: Real> Controller<T> {
         // Non-short-circuit `|`: both flags are at hand, no branch.
         let i_limited = va_limited | track_limited;
         self.state.current_limited = i_limited;
-        self.peak
-            .tick_peak(&mut self.state.peak, i_peak_a, i_limited);
+        if self
+            .peak
+            .tick_peak(&mut self.state.peak, i_peak_a, i_limited)
+        {
+            // While running, the restart window elapses a fundamental
+            // period at a time (the supervisor counts the gates-off ticks).
+            self.restarts.elapse(self.peak.period_ticks);
+        }
 
         // Current loop with decoupling and feedforward, limited to the
         // modulator's linear range `V_dc/sqrt 3`, less `2^-16` of it: the

@@ -130,9 +130,9 @@ impl<T: Real> PhasePeakLimit<T> {
     /// `p = max_k |i_k|` \[A\] already at hand (finite), as the
     /// controller's measurement check computes it. On a tick that is not
     /// limited and ends no period: an integer max, two counters and two
-    /// compares.
+    /// compares. Returns whether the tick ended a period.
     #[inline(always)]
-    pub fn tick_peak(&self, st: &mut PhasePeakState<T>, p_a: T, limited: bool) {
+    pub fn tick_peak(&self, st: &mut PhasePeakState<T>, p_a: T, limited: bool) -> bool {
         st.peak_a = st.peak_a.max_abs(p_a);
         st.ticks += 1;
         if limited {
@@ -147,6 +147,9 @@ impl<T: Real> PhasePeakLimit<T> {
         }
         if st.ticks >= self.period_ticks {
             self.end_period(st);
+            true
+        } else {
+            false
         }
     }
 

@@ -203,7 +203,11 @@ pub enum Supervisor {
 pub struct RestartBudget {
     /// Restarts in the present window.
     pub used: u32,
-    /// Ticks left in the present window (0: no window open).
+    /// Ticks left in the present window (0: no window open). The
+    /// controller counts it down tick by tick while the gates are off, and
+    /// by a fundamental period at the end of each while running (where a
+    /// trip loses the ticks of the period it ends: the window is then at
+    /// most one period longer).
     pub window_left: u32,
 }
 
@@ -211,8 +215,14 @@ impl RestartBudget {
     /// One tick passes.
     #[inline(always)]
     pub fn tick(&mut self) {
+        self.elapse(1);
+    }
+
+    /// `ticks` ticks pass.
+    #[inline(always)]
+    pub fn elapse(&mut self, ticks: u32) {
         if self.window_left > 0 {
-            self.window_left -= 1;
+            self.window_left = self.window_left.saturating_sub(ticks);
             if self.window_left == 0 {
                 self.used = 0;
             }
@@ -321,6 +331,13 @@ mod tests {
             b.tick();
         }
         assert!(b.take(2, 10));
+        // A period's ticks at once: still open after 9, renewed by 10.
+        let mut b = RestartBudget::default();
+        assert!(b.take(1, 10) && !b.take(1, 10));
+        b.elapse(9);
+        assert!(!b.take(1, 10));
+        b.elapse(4);
+        assert!(b.window_left == 0 && b.take(1, 10));
         assert!(!RestartBudget::default().take(0, 10));
     }
 }
