@@ -14,24 +14,13 @@
 //!   current is limited on every tick.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use gfm_firmware::{Controller, Measurements, Params, Real, Status, VaDesign, TABLE_I};
-use num_complex::Complex;
+use gfm_firmware::{
+    clarke, inv_clarke, Complex, Controller, Measurements, Params, Real, Status, VaDesign, TABLE_I,
+};
 use std::hint::black_box;
 
 /// Ticks of the recording (1 s at Table I's 4 kHz).
 const RECORDED_TICKS: usize = 4000;
-
-fn abc(x: Complex<f64>) -> [f64; 3] {
-    let s = 0.75f64.sqrt();
-    [x.re, -0.5 * x.re + s * x.im, -0.5 * x.re - s * x.im]
-}
-
-fn alpha_beta(x: [f64; 3]) -> Complex<f64> {
-    Complex::new(
-        (2.0 * x[0] - x[1] - x[2]) / 3.0,
-        (x[1] - x[2]) / 3.0f64.sqrt(),
-    )
-}
 
 fn params(va: VaDesign) -> gfm_firmware::Params<f64> {
     let mut p = TABLE_I;
@@ -59,8 +48,8 @@ fn closed_loop<T: Real>(va: VaDesign) -> (Controller<T>, Vec<Measurements<T>>) {
         ctrl.set_power_references(T::lit(0.5 * x), T::lit(0.3 * x))
             .unwrap();
         let m = Measurements {
-            i_abc_a: abc(i_ab).map(T::lit),
-            v_abc_v: abc(Complex::from_polar(v_g, theta)).map(T::lit),
+            i_abc_a: inv_clarke(i_ab).map(T::lit),
+            v_abc_v: inv_clarke(Complex::from_polar(v_g, theta)).map(T::lit),
             v_dc_v: T::lit(v_dc),
         };
         if k == settle {
@@ -71,7 +60,7 @@ fn closed_loop<T: Real>(va: VaDesign) -> (Controller<T>, Vec<Measurements<T>>) {
         }
         let out = ctrl.tick(&m);
         // The voltage computed now is applied over the next period.
-        let e = alpha_beta(out.duty.map(|dk| (dk.to_f64_lossless() - 0.5) * v_dc));
+        let e = clarke(&out.duty.map(|dk| (dk.to_f64_lossless() - 0.5) * v_dc));
         let e_now = std::mem::replace(&mut e_next, e);
         let n = 16;
         let h = ts / f64::from(n);
@@ -115,7 +104,7 @@ fn rotating<T: Real>(n: usize) -> Vec<Measurements<T>> {
     (0..n)
         .map(|k| {
             let th = k as f64 * 2.0 * std::f64::consts::PI * 50.0 * d.ts_s;
-            let ph = |a: f64, s: f64| abc(Complex::from_polar(a, th + s)).map(T::lit);
+            let ph = |a: f64, s: f64| inv_clarke(Complex::from_polar(a, th + s)).map(T::lit);
             Measurements {
                 i_abc_a: ph(0.5 * d.bases.i_peak_a, -0.5),
                 v_abc_v: ph(d.bases.v_peak_v, 0.0),
