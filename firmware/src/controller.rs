@@ -210,9 +210,11 @@ pub struct Controller<T> {
     /// ramp runs only then (set by every change of either, cleared by the
     /// tick that reaches the targets).
     ramping: bool,
-    /// Running with the references in force: the tick takes its common
-    /// path, one flag and the measurement check. Cleared by everything that
-    /// changes either (and set again only by [`Controller::supervise`]).
+    /// True only while `mode` is `Running` and `ramping` is false: the
+    /// tick then takes its common path, this flag and the measurement
+    /// check. Cleared wherever either changes (`begin_running`, `disable`,
+    /// `reset`, `set_power_references`, the output guard, the supervisor),
+    /// set again only by [`Controller::supervise`].
     steady: bool,
     ramp: Ramp<T>,
     pll: Pll<T>,
