@@ -9,6 +9,8 @@
 //!   copy of the controller taken where the recording starts, and goes
 //!   back to that copy every 4 000 ticks, so that every timed tick is the
 //!   tick of that closed loop, bit for bit (`Status::Running`, checked).
+//!   Before criterion's run each prints the fastest of 100 runs of the same
+//!   replay (the figure that does not carry a shared machine's load).
 //! - `tick_limited/<design>/<type>`: open loop, rotating measurements that
 //!   do not follow the controller (half the rated current, lagging): the
 //!   current is limited on every tick.
@@ -18,6 +20,7 @@ use gfm_firmware::{
     clarke, inv_clarke, Complex, Controller, Measurements, Params, Real, Status, VaDesign, TABLE_I,
 };
 use std::hint::black_box;
+use std::time::Instant;
 
 /// Ticks of the recording (1 s at Table I's 4 kHz).
 const RECORDED_TICKS: usize = 4000;
@@ -82,8 +85,38 @@ fn closed_loop<T: Real>(va: VaDesign) -> (Controller<T>, Vec<Measurements<T>>) {
     (start, recorded)
 }
 
+/// The replay of [`bench_closed_loop`] timed without criterion: the
+/// fastest of `RUNS` runs of `TICKS` ticks each, in ns per tick. On a
+/// shared machine the other guests' load only ever adds time, so the
+/// fastest run is the figure that is reproducible from run to run;
+/// criterion's mean carries the load of the moment.
+fn best_of_runs<T: Real>(start: &Controller<T>, ms: &[Measurements<T>]) -> f64 {
+    const RUNS: usize = 100;
+    const TICKS: usize = 200_000;
+    let mut ctrl = start.clone();
+    let mut k = 0;
+    let mut best = f64::INFINITY;
+    for _ in 0..RUNS {
+        let t0 = Instant::now();
+        for _ in 0..TICKS {
+            if k == ms.len() {
+                k = 0;
+                ctrl.clone_from(start);
+            }
+            black_box(ctrl.tick(black_box(&ms[k])));
+            k += 1;
+        }
+        best = best.min(t0.elapsed().as_secs_f64() * 1e9 / TICKS as f64);
+    }
+    best
+}
+
 fn bench_closed_loop<T: Real>(c: &mut Criterion, name: &str, va: VaDesign) {
     let (start, ms) = closed_loop::<T>(va);
+    println!(
+        "{name}: fastest of 100 runs of 200 000 ticks: {:.1} ns per tick",
+        best_of_runs(&start, &ms)
+    );
     let mut ctrl = start.clone();
     let mut k = 0;
     c.bench_function(name, |b| {

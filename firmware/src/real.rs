@@ -26,10 +26,18 @@ pub trait Real: Float + FloatConst + Debug + Default + Send + Sync + 'static {
     /// Converts a literal or design value given in `f64` (exact for `f64`,
     /// rounded to nearest for `f32`).
     fn lit(x: f64) -> Self;
-    /// `floor(self)` as an integer, for `|self| < 2^31` (saturating beyond,
-    /// 0 for NaN): a conversion and a compare, where `Float::floor` is a
-    /// library call on the Cortex-M4F (FPv4 has no rounding instruction).
-    fn floor_i32(self) -> i32;
+    /// The integer `k` nearest `self` (ties to even), as `Self`, and
+    /// `k mod 4` (the quadrant of [`sin_cos`]), for `|self| < 2^22` (`f32`;
+    /// `2^51` for `f64`). Adding and subtracting `1.5 * 2^23` (`1.5 * 2^52`)
+    /// rounds to an integer in round-to-nearest, the floating-point
+    /// environment Rust assumes on every target, and leaves `k` in the low
+    /// bits of the sum: two additions and a move of the bits, with no
+    /// conversion to an integer and back (with Rust's saturating `as`, a
+    /// dependent chain of a dozen instructions on x86-64; `Float::floor`
+    /// is a library call on the Cortex-M4F, whose FPv4 has no rounding
+    /// instruction).
+    /// Outside the range the result is not `k` (no panic); NaN gives NaN.
+    fn round_mod4(self) -> (Self, u32);
     /// `lo <= self <= hi` for finite `0 <= lo <= hi`, false for NaN, by
     /// integer compares of the bit patterns (IEEE 754 orders non-negative
     /// numbers as their bits; a negative number or a NaN of either sign
@@ -46,8 +54,6 @@ pub trait Real: Float + FloatConst + Debug + Default + Send + Sync + 'static {
     /// non-NaN operands; a NaN operand gives a NaN (its magnitude bits lie
     /// above infinity's), so a bound checked on the result catches it.
     fn max_abs(self, other: Self) -> Self;
-    /// `k` in this type (rounded to nearest; exact for `|k| <= 2^24`).
-    fn of_i32(k: i32) -> Self;
     /// `1 / sqrt(self)` for `self > 0`.
     ///
     /// `f32`: a bit-level first guess refined by two Newton steps
@@ -86,15 +92,6 @@ const fn to_f32(x: [f64; 8]) -> [f32; 8] {
 macro_rules! integer_paths {
     ($t:ty, $abs_mask:expr) => {
         #[inline(always)]
-        fn floor_i32(self) -> i32 {
-            let t = self as i32;
-            t - i32::from((t as $t) > self)
-        }
-        #[inline(always)]
-        fn of_i32(k: i32) -> Self {
-            k as $t
-        }
-        #[inline(always)]
         fn within_bits(self, lo: Self, hi: Self) -> bool {
             // Unsigned: a set sign bit makes a negative number or a
             // negative NaN larger than every positive one.
@@ -129,6 +126,13 @@ impl Real for f32 {
     }
     integer_paths!(f32, 0x7fff_ffff);
     #[inline(always)]
+    fn round_mod4(self) -> (Self, u32) {
+        // 1.5 * 2^23: every sum lies in [2^23, 2^24), where the ulp is 1.
+        const SHIFTER: f32 = 12_582_912.0;
+        let t = self + SHIFTER;
+        (t - SHIFTER, t.to_bits() & 3)
+    }
+    #[inline(always)]
     fn recip_sqrt(self) -> Self {
         // The first guess of "fast inverse square root" (relative error
         // below 3.5e-2); each Newton step squares the relative error
@@ -153,6 +157,13 @@ impl Real for f64 {
         x
     }
     integer_paths!(f64, 0x7fff_ffff_ffff_ffff);
+    #[inline(always)]
+    fn round_mod4(self) -> (Self, u32) {
+        // 1.5 * 2^52: every sum lies in [2^52, 2^53), where the ulp is 1.
+        const SHIFTER: f64 = 6_755_399_441_055_744.0;
+        let t = self + SHIFTER;
+        (t - SHIFTER, (t.to_bits() & 3) as u32)
+    }
     #[inline(always)]
     fn recip_sqrt(self) -> Self {
         1.0 / Float::sqrt(self)
@@ -193,8 +204,9 @@ const COS_TAYLOR: [f64; 8] = [
 /// series, evaluated by Horner's rule, to the `r^15` term in `f64` and the
 /// `r^9` term in `f32` ([`Real::SIN_COS_TERMS`]: the truncation is below
 /// half an ulp). Error: a few ulp of `T` over the stated range. Arguments
-/// outside `|x| <= 4 pi` lose accuracy gracefully (no panic, no loop); the
-/// power loop keeps its angle in `[-pi, pi)`.
+/// outside `|x| <= 4 pi` lose accuracy gracefully (no panic, no loop), and
+/// beyond `|x| = 2^22 pi/2` (`6.6e6`, `f32`; [`Real::round_mod4`]) the
+/// quadrant is wrong; the power loop keeps its angle in `[-pi, pi)`.
 ///
 /// ```
 /// let (s, c) = gfm_firmware::sin_cos(0.5_f64);
@@ -202,8 +214,7 @@ const COS_TAYLOR: [f64; 8] = [
 /// ```
 #[inline]
 pub fn sin_cos<T: Real>(x: T) -> (T, T) {
-    let k = (x * T::FRAC_2_PI() + T::lit(0.5)).floor_i32();
-    let kf = T::of_i32(k);
+    let (kf, quadrant) = (x * T::FRAC_2_PI()).round_mod4();
     // Cody-Waite: pi/2 = head + tail, the head with 18 significant bits so
     // that `k * head` is exact in f32 for every k this range produces.
     let r = (x - kf * T::lit(1.570_793_151_855_468_8)) - kf * T::lit(3.174_939_427_807_999e-6);
@@ -216,8 +227,7 @@ pub fn sin_cos<T: Real>(x: T) -> (T, T) {
         c = c * r2 + T::COS_TAYLOR[j];
     }
     let s = s * r;
-    // Quadrant: k mod 4 (two's complement: also for negative k).
-    match k & 3 {
+    match quadrant {
         0 => (s, c),
         1 => (c, -s),
         2 => (-s, -c),
@@ -345,6 +355,38 @@ pub fn wrap_angle<T: Real>(x: T) -> T {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn round_mod4_is_the_nearest_integer_ties_to_even_and_its_residue() {
+        fn check<T: Real>(y: T, limit: f64) {
+            let (kf, q) = y.round_mod4();
+            let want = y.to_f64_lossless().round_ties_even();
+            assert_eq!(kf.to_f64_lossless(), want, "{y:?}");
+            assert_eq!(f64::from(q), want.rem_euclid(4.0), "{y:?}");
+            assert!(want.abs() <= limit);
+        }
+        // Every quarter between -64 and 64 (the ties among them), and the
+        // neighbours of the ties and of the range's ends.
+        for i in -256..=256 {
+            let y = f64::from(i) / 4.0;
+            check(y as f32, 64.0);
+            check(y, 64.0);
+            // Positive or negative, the neighbours in magnitude.
+            let b = (y as f32).to_bits();
+            for y in [b, b + 1, b.saturating_sub(1)].map(f32::from_bits) {
+                check(y, 65.0);
+            }
+        }
+        let top32 = f32::from_bits(4_194_304.0f32.to_bits() - 1);
+        for y in [top32, -top32, top32 - 0.5, -top32 + 0.5] {
+            check(y, 4_194_304.0);
+        }
+        let top64 = f64::from_bits(2_251_799_813_685_248.0f64.to_bits() - 1);
+        for y in [top64, -top64, top64 - 0.5, -top64 + 0.5] {
+            check(y, 2_251_799_813_685_248.0);
+        }
+        assert!(f32::NAN.round_mod4().0.is_nan() && f64::NAN.round_mod4().0.is_nan());
+    }
 
     #[test]
     fn sin_cos_matches_std_to_a_few_ulp_over_the_angle_range() {
