@@ -17,7 +17,8 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use gfm_firmware::{
-    clarke, inv_clarke, Complex, Controller, Measurements, Params, Real, Status, VaDesign, TABLE_I,
+    clarke, inv_clarke, Complex, Controller, Measurements, Output, Params, Real, Status, VaDesign,
+    TABLE_I,
 };
 use std::hint::black_box;
 use std::time::Instant;
@@ -85,26 +86,50 @@ fn closed_loop<T: Real>(va: VaDesign) -> (Controller<T>, Vec<Measurements<T>>) {
     (start, recorded)
 }
 
-/// The replay of [`bench_closed_loop`] timed without criterion: the
-/// fastest of `RUNS` runs of `TICKS` ticks each, in ns per tick. On a
-/// shared machine the other guests' load only ever adds time, so the
-/// fastest run is the figure that is reproducible from run to run;
-/// criterion's mean carries the load of the moment.
-fn best_of_runs<T: Real>(start: &Controller<T>, ms: &[Measurements<T>]) -> f64 {
+/// The recorded measurements ticked in turn on a copy of the controller,
+/// which goes back to its start at the end of the recording.
+struct Replay<'a, T> {
+    start: &'a Controller<T>,
+    ctrl: Controller<T>,
+    ms: &'a [Measurements<T>],
+    k: usize,
+}
+
+impl<'a, T: Real> Replay<'a, T> {
+    fn new(start: &'a Controller<T>, ms: &'a [Measurements<T>]) -> Self {
+        Self {
+            start,
+            ctrl: start.clone(),
+            ms,
+            k: 0,
+        }
+    }
+
+    #[inline(always)]
+    fn tick(&mut self) -> Output<T> {
+        if self.k == self.ms.len() {
+            self.k = 0;
+            self.ctrl.clone_from(self.start);
+        }
+        let out = self.ctrl.tick(black_box(&self.ms[self.k]));
+        self.k += 1;
+        out
+    }
+}
+
+/// The replay timed without criterion: the fastest of `RUNS` runs of
+/// `TICKS` ticks each, in ns per tick. On a shared machine the other
+/// guests' load only ever adds time, so the fastest run is the figure that
+/// is reproducible from run to run; criterion's mean carries the load of
+/// the moment.
+fn best_of_runs<T: Real>(replay: &mut Replay<'_, T>) -> f64 {
     const RUNS: usize = 100;
     const TICKS: usize = 200_000;
-    let mut ctrl = start.clone();
-    let mut k = 0;
     let mut best = f64::INFINITY;
     for _ in 0..RUNS {
         let t0 = Instant::now();
         for _ in 0..TICKS {
-            if k == ms.len() {
-                k = 0;
-                ctrl.clone_from(start);
-            }
-            black_box(ctrl.tick(black_box(&ms[k])));
-            k += 1;
+            black_box(replay.tick());
         }
         best = best.min(t0.elapsed().as_secs_f64() * 1e9 / TICKS as f64);
     }
@@ -115,21 +140,10 @@ fn bench_closed_loop<T: Real>(c: &mut Criterion, name: &str, va: VaDesign) {
     let (start, ms) = closed_loop::<T>(va);
     println!(
         "{name}: fastest of 100 runs of 200 000 ticks: {:.1} ns per tick",
-        best_of_runs(&start, &ms)
+        best_of_runs(&mut Replay::new(&start, &ms))
     );
-    let mut ctrl = start.clone();
-    let mut k = 0;
-    c.bench_function(name, |b| {
-        b.iter(|| {
-            if k == ms.len() {
-                k = 0;
-                ctrl.clone_from(&start);
-            }
-            let out = ctrl.tick(black_box(&ms[k]));
-            k += 1;
-            black_box(out)
-        })
-    });
+    let mut replay = Replay::new(&start, &ms);
+    c.bench_function(name, |b| b.iter(|| black_box(replay.tick())));
 }
 
 fn rotating<T: Real>(n: usize) -> Vec<Measurements<T>> {
