@@ -656,7 +656,17 @@ impl<T: Real> Controller<T> {
     }
 
     /// One control period. Never panics; see the module docs for the chain.
+    ///
+    /// For `f32` and `f64` the chain is compiled in this crate
+    /// ([`Real::tick_controller`]).
+    #[inline]
     pub fn tick(&mut self, m: &Measurements<T>) -> Output<T> {
+        T::tick_controller(self, m)
+    }
+
+    /// The chain of [`Self::tick`].
+    #[inline(always)]
+    pub(crate) fn run_tick(&mut self, m: &Measurements<T>) -> Output<T> {
         let i_peak_a = peak_of(&m.i_abc_a);
         // The common case takes one flag and the measurement check; every
         // other goes through the supervisor, which returns the output of a
@@ -674,6 +684,14 @@ impl<T: Real> Controller<T> {
         let rotor = sin_cos(self.state.power.theta_rad);
         let i = park(clarke(&m.i_abc_a), rotor);
         let v = park(clarke(&m.v_abc_v), rotor);
+        // The telemetry is written as each value is computed: gathered at
+        // the end, the values would be held through the chain, which spills
+        // them to the stack and loads them back (x86-64 has 16 vector
+        // registers; 8-13 instructions a tick on the Cortex-M4F). Every
+        // tick that gets here writes every field.
+        let tm = &mut self.telemetry;
+        tm.i_dq_a = i;
+        tm.v_dq_v = v;
 
         // Outer loops. While the current is limited both loops run on the
         // powers of the virtual source into the measured PCC-voltage
@@ -688,6 +706,12 @@ impl<T: Real> Controller<T> {
             self.state.current_limited,
         );
         let v_r = Complex::new(pq.e_pu * v_base, T::zero());
+        let tm = &mut self.telemetry;
+        tm.theta_rad = pq.theta_rad;
+        tm.omega_rad_s = pq.omega_rad_s;
+        tm.e_pu = pq.e_pu;
+        tm.p_pu = pq.p_pu;
+        tm.q_pu = pq.q_pu;
 
         // First tick after enable: start the filters at steady state for
         // the present signals instead of from zero.
@@ -707,6 +731,7 @@ impl<T: Real> Controller<T> {
         let (i_va, va_limited) = self
             .va
             .limit(&mut self.state.va, i_va_raw, d.limits.i_ref_a);
+        self.telemetry.i_va_dq_a = i_va;
 
         // The current the loop really drives the filter to,
         // `i_t = (k_pe i_r + X - v) / (k_pe + R_f)` with `X` the integrator
@@ -724,6 +749,7 @@ impl<T: Real> Controller<T> {
         // (`peak_limit`; exactly `i_ref_limit` otherwise).
         let i_lim = d.limits.i_ref_a * self.state.peak.scale();
         let (i_track, track_limited) = limit_norm(i_track_raw, i_lim);
+        self.telemetry.i_ref_dq_a = i_track;
         let i_r = if track_limited {
             self.pi.reference_for(&self.state.pi, i_track, v_ff, v)
         } else {
@@ -773,17 +799,6 @@ impl<T: Real> Controller<T> {
         let offset = T::lit(0.5) + v0 * inv_vdc;
         let duty = e_abc.map(|e| offset + e * inv_vdc);
 
-        self.telemetry = Telemetry {
-            theta_rad: pq.theta_rad,
-            omega_rad_s: pq.omega_rad_s,
-            e_pu: pq.e_pu,
-            p_pu: pq.p_pu,
-            q_pu: pq.q_pu,
-            i_dq_a: i,
-            v_dq_v: v,
-            i_ref_dq_a: i_track,
-            i_va_dq_a: i_va,
-        };
         // Output guard (step 7, module docs): `e_r`, which every state but
         // two reaches, the filtered `P`, `Q`, which carry the outer loops'
         // filter past their clamps, and the phase-peak cut, which reaches

@@ -9,6 +9,7 @@
 //! `f64` on the M4F (as `libm::sinf` does) nor depends on which libm the host
 //! links.
 
+use crate::controller::{Controller, Measurements, Output};
 use core::fmt::Debug;
 use num_traits::{Float, FloatConst};
 
@@ -68,6 +69,15 @@ pub trait Real: Float + FloatConst + Debug + Default + Send + Sync + 'static {
     fn recip_sqrt(self) -> Self;
     /// Converts to `f64` (exact), for error reports and telemetry.
     fn to_f64_lossless(self) -> f64;
+    /// [`Controller::tick`] in this type. For `f32` and `f64` it is an
+    /// ordinary function (neither generic nor `#[inline]`), so the tick is
+    /// compiled once, in `gfm-firmware` and with that crate's optimisation
+    /// settings, whichever crate calls it (the workspace's `Cargo.toml`
+    /// says why it builds this crate at `opt-level = 2`). For another type
+    /// this default is compiled where it is used.
+    fn tick_controller(c: &mut Controller<Self>, m: &Measurements<Self>) -> Output<Self> {
+        c.run_tick(m)
+    }
 }
 
 /// Marks the path that calls it as the unusual one, for the code layout
@@ -146,6 +156,12 @@ impl Real for f32 {
     fn to_f64_lossless(self) -> f64 {
         f64::from(self)
     }
+    // The host's tick is compiled here (see the trait); on the Arm
+    // targets it is compiled in the image, as the rest of the firmware.
+    #[cfg_attr(target_arch = "arm", inline)]
+    fn tick_controller(c: &mut Controller<f32>, m: &Measurements<f32>) -> Output<f32> {
+        c.run_tick(m)
+    }
 }
 
 impl Real for f64 {
@@ -171,6 +187,12 @@ impl Real for f64 {
     #[inline(always)]
     fn to_f64_lossless(self) -> f64 {
         self
+    }
+    // The host's tick is compiled here (see the trait); on the Arm
+    // targets it is compiled in the image, as the rest of the firmware.
+    #[cfg_attr(target_arch = "arm", inline)]
+    fn tick_controller(c: &mut Controller<f64>, m: &Measurements<f64>) -> Output<f64> {
+        c.run_tick(m)
     }
 }
 

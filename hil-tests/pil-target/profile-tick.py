@@ -22,9 +22,10 @@
 # Stages: every instruction is attributed through its inlining chain (the
 # image is built with `debug = true`): the innermost frame that is a
 # transform, `sin_cos`/`wrap_angle`, a limit or the state guard names the
-# stage; otherwise the block called from `Controller::tick` does (power
-# loops, VA, feedforward, PI, supervisor); code of `tick` itself is
-# classified by its source line. An instruction of a library routine
+# stage; otherwise the block called from the tick's chain
+# (`Controller::run_tick`) does (power loops, VA, feedforward, PI,
+# supervisor); code of the chain itself is classified by its source line,
+# and code outside it (the call, the output's store) counts for `tick_into`. An instruction of a library routine
 # (`floorf`, `sqrtf`, ...) counts for the stage whose call reached it.
 # The sample's largest phase-current magnitude (`peak_of`), which the
 # measurement check and the phase-peak limit share, counts with the check
@@ -80,7 +81,7 @@ INNER = [
     (r"ControllerState<T>::is_finite$", "output guard"),
     (r"Controller<T>::supervise$|Controller<T>::classify$", "supervisor, ramp, PLL"),
 ]
-# Stage of the block called from `Controller::tick`.
+# Stage of the block called from the tick's chain.
 OUTER = [
     (r"PowerLoopGains<T>::", "power loops"),
     (r"VirtualAdmittance<T>::tick$", "virtual admittance"),
@@ -92,10 +93,10 @@ OUTER = [
     (r"::is_finite$", "output guard"),
     (r"::min2$|::max2$|::clamp$", "modulation"),
 ]
-# Code of `tick` itself, by its source line.
+# Code of the chain itself, by its source line.
 LINES = [
     (r"let status|Status::Limiting|Output \{|gates_enabled|e_ref_dq_v|current: i_limited|voltage: v_limited", "status and output"),
-    (r"telemetry|theta_rad: pq|omega_rad_s: pq|e_pu: pq|p_pu: pq|q_pu: pq|i_dq_a|v_dq_v|i_ref_dq_a|i_va_dq_a", "telemetry"),
+    (r"telemetry|\btm\.|theta_rad: pq|omega_rad_s: pq|e_pu: pq|p_pu: pq|q_pu: pq|i_dq_a|v_dq_v|i_ref_dq_a|i_va_dq_a", "telemetry"),
     (r"outputs|NonFiniteState|is_finite", "output guard"),
     (r"duty|max2|min2|v0|inv_vdc|e_abc|rotor_out|delay_compensation", "modulation"),
     (r"i_track|track_limited|i_limited|current_limited|va_limited|i_r = ", "limits"),
@@ -124,6 +125,9 @@ ORDER = [
     "call and output store (tick_into)",
 ]
 
+CHAIN = "::controller::Controller<T>::run_tick"
+OLD_CHAIN = "::controller::Controller<T>::tick"
+
 source_lines = {}
 
 
@@ -150,15 +154,18 @@ def stage_of(chain):
     names = [clean(f["FunctionName"]) for f in chain]
     if not names:
         return "prologue, spills, moves"
-    if names[-1].endswith("tick_into"):
+    # The chain is `Controller::run_tick` (on images before it, `tick`),
+    # inlined into `tick_into` or called from it.
+    top = next((k for k, n in enumerate(names) if n.endswith(CHAIN)), None)
+    if top is None:
+        top = next((k for k, n in enumerate(names) if n.endswith(OLD_CHAIN)), None)
+    if top is None and names[-1].endswith("tick_into"):
         return "call and output store (tick_into)"
     for name in names:
         for pattern, stage in INNER:
             if re.search(pattern, name):
                 return stage
-    try:
-        top = next(k for k, n in enumerate(names) if n.endswith("::controller::Controller<T>::tick"))
-    except StopIteration:
+    if top is None:
         return "prologue, spills, moves"
     if top > 0:
         for pattern, stage in OUTER:
@@ -206,7 +213,7 @@ def profile(tick, calls):
             break
         f = clean(function_of(pc))
         per_function[f] += 1
-        if f.endswith("::controller::Controller<T>::tick") or f.endswith("tick_into"):
+        if f.endswith(OLD_CHAIN) or f.endswith("tick_controller") or f.endswith("tick_into"):
             site = pc
         # A library routine counts where it was called from.
         per_pc[site if site is not None else pc] += 1
