@@ -69,12 +69,13 @@ pub trait Real: Float + FloatConst + Debug + Default + Send + Sync + 'static {
     fn recip_sqrt(self) -> Self;
     /// Converts to `f64` (exact), for error reports and telemetry.
     fn to_f64_lossless(self) -> f64;
-    /// [`Controller::tick`] in this type. For `f32` and `f64` it is an
-    /// ordinary function (neither generic nor `#[inline]`), so the tick is
-    /// compiled once, in `gfm-firmware` and with that crate's optimisation
-    /// settings, whichever crate calls it (the workspace's `Cargo.toml`
-    /// says why it builds this crate at `opt-level = 2`). For another type
-    /// this default is compiled where it is used.
+    /// [`Controller::tick`] in this type. On a host, for `f32` and `f64`, it
+    /// is an ordinary function (neither generic nor `#[inline]`), so the
+    /// tick is compiled once, in `gfm-firmware` and with that crate's
+    /// optimisation settings, whichever crate calls it (the workspace's
+    /// `Cargo.toml` says why it builds this crate at `opt-level = 2`). On
+    /// the Arm targets it is `#[inline]`, compiled in the image that calls
+    /// it. For another type this default is compiled where it is used.
     fn tick_controller(c: &mut Controller<Self>, m: &Measurements<Self>) -> Output<Self> {
         c.run_tick(m)
     }

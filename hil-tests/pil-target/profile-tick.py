@@ -25,8 +25,9 @@
 # stage; otherwise the block called from the tick's chain
 # (`Controller::run_tick`) does (power loops, VA, feedforward, PI,
 # supervisor); code of the chain itself is classified by its source line,
-# and code outside it (the call, the output's store) counts for `tick_into`. An instruction of a library routine
-# (`floorf`, `sqrtf`, ...) counts for the stage whose call reached it.
+# and code outside it (the call, the output's store) counts for
+# `tick_into`. An instruction of a library routine (`floorf`, `sqrtf`, ...)
+# counts for the stage whose call reached it.
 # The sample's largest phase-current magnitude (`peak_of`), which the
 # measurement check and the phase-peak limit share, counts with the check
 # ("supervisor, ramp, PLL").
