@@ -70,6 +70,39 @@ fn run(cmd: &mut Command) -> String {
     String::from_utf8(out.stdout).expect("UTF-8 output")
 }
 
+/// [`run`] with the program's stdout and stderr written to files
+/// (`<out>.stdout`, `<out>.stderr`) instead of pipes: QEMU's semihosting
+/// writes to its stdout without blocking, so whatever a full pipe cannot take
+/// is lost when the reader falls behind (on a loaded machine, whole blocks of
+/// ticks), while a file takes every write.
+fn run_to_file(cmd: &mut Command, out: &Path) -> String {
+    let stdout_path = out.with_extension("stdout");
+    let stderr_path = out.with_extension("stderr");
+    let create = |p: &Path| {
+        std::fs::File::create(p).unwrap_or_else(|e| panic!("cannot create {}: {e}", p.display()))
+    };
+    let status = cmd
+        .stdin(std::process::Stdio::null())
+        .stdout(create(&stdout_path))
+        .stderr(create(&stderr_path))
+        .status()
+        .unwrap_or_else(|e| panic!("cannot run {cmd:?}: {e}"));
+    let read =
+        |p: &Path| std::fs::read(p).unwrap_or_else(|e| panic!("cannot read {}: {e}", p.display()));
+    let stdout = read(&stdout_path);
+    assert!(
+        status.success(),
+        "{cmd:?} failed ({status}):\n{}\n{}",
+        String::from_utf8_lossy(&read(&stderr_path)),
+        String::from_utf8_lossy(&stdout)
+            .lines()
+            .take(40)
+            .collect::<Vec<_>>()
+            .join("\n")
+    );
+    String::from_utf8(stdout).expect("UTF-8 output")
+}
+
 fn cargo_build_staticlib(target: Option<&str>) -> PathBuf {
     let profile_dir = profile_dir();
     let target_dir = profile_dir.parent().expect("target directory").to_owned();
@@ -444,13 +477,16 @@ fn cross_compiled_c_program_on_qemu_cortex_m4f_matches_rust_tick_bit_for_bit() {
         .args(["-lm", "-o"])
         .arg(&elf));
     check_every_set(|set| {
-        run(Command::new("qemu-system-arm")
-            .args(["-machine", "mps2-an386", "-cpu", "cortex-m4", "-nographic"])
-            .args(["-monitor", "none", "-semihosting-config"])
-            .arg(format!(
-                "enable=on,target=native,arg=gfm_closed_loop,arg={set},arg={TICKS}"
-            ))
-            .arg("-kernel")
-            .arg(&elf))
+        run_to_file(
+            Command::new("qemu-system-arm")
+                .args(["-machine", "mps2-an386", "-cpu", "cortex-m4", "-nographic"])
+                .args(["-monitor", "none", "-semihosting-config"])
+                .arg(format!(
+                    "enable=on,target=native,arg=gfm_closed_loop,arg={set},arg={TICKS}"
+                ))
+                .arg("-kernel")
+                .arg(&elf),
+            &out_dir().join(format!("qemu-{set}")),
+        )
     });
 }
